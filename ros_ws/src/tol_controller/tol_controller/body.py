@@ -1,0 +1,344 @@
+"""Robot body description: parse, validate and analyse the module tree.
+
+A body is a tree rooted at the core (RoboGen subset: core, bricks, active hinges), written as
+JSON or YAML::
+
+    {"type": "core", "children": {"front": {"type": "hinge", "rotation": 90,
+      "children": {"front": {"type": "brick", "rotation": 0, "children": {}}}}}}
+
+This module is the one place the tree is parsed. It yields the modules in breadth-first order
+with their integer grid cells and orientations, the ordered joint list (one per active hinge)
+with each joint's side, and the CPG neighbour pairs.
+
+Frames. The body frame follows ROS REP-103: x forward (the core's front face), y left, z up.
+Grid cells follow the paper: a module on the core's front face is at (0, 1, 0), so grid
+x = -body y (right is +x), grid y = body x, grid z = body z.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tol_controller.steering import side_of
+
+CORE, BRICK, HINGE = "core", "brick", "hinge"
+MODULE_TYPES = (CORE, BRICK, HINGE)
+# Attachment faces per module type, in the order children are visited (breadth-first).
+FACES: dict[str, tuple[str, ...]] = {
+    CORE: ("front", "back", "left", "right"),
+    BRICK: ("front", "left", "right"),
+    HINGE: ("front",),
+}
+ROTATIONS = (0, 90, 180, 270)
+# Yaw of each face about the parent's z axis (front = straight on).
+FACE_YAW_DEG = {"front": 0, "left": 90, "back": 180, "right": -90}
+# Neighbouring CPGs: joints whose grid cells are within this Manhattan distance (paper: 2).
+NEIGHBOUR_DISTANCE = 2
+# A sanity bound for hand-written files; evolved bodies have at most 10 modules.
+MAX_MODULES = 1000
+
+_MODULE_KEYS = {"type", "rotation", "children"}
+_ROOT_KEYS = _MODULE_KEYS | {"name"}
+
+
+class BodyError(ValueError):
+    """A robot description that cannot be a body; ``path`` names where in the tree."""
+
+    def __init__(self, path: str, message: str) -> None:
+        self.path = path
+        self.reason = message
+        super().__init__(f"{path or '<root>'}: {message}")
+
+
+@dataclass(frozen=True, eq=False)
+class Module:
+    """One placed module. ``orientation`` maps the module frame to the body frame; the module
+    frame's x axis points away from the parent, and a hinge's axis is its y axis."""
+
+    index: int
+    type: str
+    parent: int
+    face: str
+    rotation: int
+    faces: tuple[str, ...]
+    cell: tuple[int, int, int]
+    depth: int
+    orientation: np.ndarray = field(repr=False)
+
+    @property
+    def path(self) -> str:
+        """Faces from the core to this module joined by '/', '' for the core."""
+        return "/".join(self.faces)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """An active hinge as the controller sees it (one CPG each)."""
+
+    index: int
+    name: str
+    module: int
+    cell: tuple[int, int, int]
+    side: int
+    vertical_axis: bool
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """A validated body: modules breadth-first (core first), joints and CPG neighbour pairs."""
+
+    name: str
+    modules: tuple[Module, ...]
+    joints: tuple[Joint, ...]
+    pairs: tuple[tuple[int, int], ...]
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    @property
+    def sides(self) -> np.ndarray:
+        """Side of each joint (steering.LEFT / RIGHT / AXIS) as an int array."""
+        return np.array([j.side for j in self.joints], dtype=int)
+
+    def children(self, index: int) -> list[Module]:
+        return [m for m in self.modules if m.parent == index]
+
+    def to_tree(self) -> dict[str, Any]:
+        """The nested description (the file format), with children in face order."""
+
+        def node(m: Module) -> dict[str, Any]:
+            out: dict[str, Any] = {"type": m.type}
+            if m.type != CORE:
+                out["rotation"] = m.rotation
+            out["children"] = {c.face: node(c) for c in self.children(m.index)}
+            return out
+
+        return node(self.modules[0])
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Body) and self.to_tree() == other.to_tree()
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _rot_z(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rot_x(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _grid_step(direction: np.ndarray) -> tuple[int, int, int]:
+    """Grid offset of a unit body-frame direction (grid x = -body y, grid y = body x)."""
+    bx, by, bz = (int(round(v)) for v in direction)
+    return (-by, bx, bz)
+
+
+def child_orientation(parent: np.ndarray, face: str, rotation: int) -> np.ndarray:
+    """Orientation of a child on ``face`` of a parent, rolled by ``rotation`` degrees about the
+    axis pointing away from the parent."""
+    r = parent @ _rot_z(FACE_YAW_DEG[face]) @ _rot_x(rotation)
+    return np.round(r, 12)
+
+
+def _tree_path(faces: tuple[str, ...], key: str | None = None) -> str:
+    parts = []
+    for f in faces:
+        parts += ["children", f]
+    if key is not None:
+        parts.append(key)
+    return ".".join(parts)
+
+
+def _check_int(value: Any, path: str, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise BodyError(path, f"{what} must be a number, got {type(value).__name__} {value!r}")
+    if isinstance(value, float) and (not math.isfinite(value) or value != int(value)):
+        raise BodyError(path, f"{what} must be a whole number of degrees, got {value!r}")
+    return int(value)
+
+
+def parse_body(data: Any, name: str = "") -> Body:
+    """Validate a description tree and build the Body. Raises BodyError naming the path."""
+    if not isinstance(data, Mapping):
+        raise BodyError("", f"a body must be a mapping with a core at its root, got "
+                            f"{type(data).__name__}")
+    if name == "" and isinstance(data.get("name"), str):
+        name = data["name"]
+    modules: list[Module] = []
+    occupied: dict[tuple[int, int, int], str] = {}
+    # Breadth-first: (raw mapping, parent index, face, faces from core, parent orientation,
+    # ids of the ancestors' mappings -- a module that is its own ancestor is a cycle, which a
+    # YAML alias can build; reusing one definition in two places is fine).
+    queue: list[tuple[Any, int, str, tuple[str, ...], np.ndarray, frozenset[int]]] = [
+        (data, -1, "", (), np.eye(3), frozenset())
+    ]
+    head = 0
+    while head < len(queue):
+        raw, parent, face, faces, parent_rot, ancestors = queue[head]
+        head += 1
+        path = _tree_path(faces)
+        if not isinstance(raw, Mapping):
+            raise BodyError(path, f"a module must be a mapping, got {type(raw).__name__} {raw!r}")
+        if id(raw) in ancestors:
+            raise BodyError(path, "cycle: this module contains itself")
+        ancestors = ancestors | {id(raw)}
+        allowed = _ROOT_KEYS if parent < 0 else _MODULE_KEYS
+        unknown = sorted(set(map(str, raw.keys())) - allowed)
+        if unknown:
+            raise BodyError(_tree_path(faces, unknown[0]),
+                            f"unknown key {unknown[0]!r} (expected {', '.join(sorted(allowed))})")
+        mtype = raw.get("type")
+        if mtype is None:
+            raise BodyError(_tree_path(faces, "type"), "missing module type")
+        if mtype not in MODULE_TYPES:
+            raise BodyError(_tree_path(faces, "type"),
+                            f"unknown module type {mtype!r} (expected core, brick or hinge)")
+        if parent < 0 and mtype != CORE:
+            raise BodyError(_tree_path(faces, "type"), f"the root must be the core, not {mtype!r}")
+        if parent >= 0 and mtype == CORE:
+            raise BodyError(_tree_path(faces, "type"), "a body has exactly one core, at the root")
+        if mtype == CORE:
+            if "rotation" in raw and _check_int(raw["rotation"], _tree_path(faces, "rotation"),
+                                                "rotation") != 0:
+                raise BodyError(_tree_path(faces, "rotation"), "the core cannot be rotated")
+            rotation = 0
+            rot = np.eye(3)
+            cell = (0, 0, 0)
+            depth = 0
+        else:
+            rotation = _check_int(raw.get("rotation", 0), _tree_path(faces, "rotation"),
+                                  "rotation")
+            if rotation not in ROTATIONS:
+                raise BodyError(_tree_path(faces, "rotation"),
+                                f"rotation must be one of 0, 90, 180, 270 degrees, got {rotation}")
+            rot = child_orientation(parent_rot, face, rotation)
+            pcell = modules[parent].cell
+            step = _grid_step(rot[:, 0])
+            cell = (pcell[0] + step[0], pcell[1] + step[1], pcell[2] + step[2])
+            depth = modules[parent].depth + 1
+        if cell in occupied:
+            other = occupied[cell] or "the core"
+            raise BodyError(path, f"two modules in one cell {cell}: this one and {other}")
+        occupied[cell] = path
+        index = len(modules)
+        if index >= MAX_MODULES:
+            raise BodyError(path, f"more than {MAX_MODULES} modules")
+        modules.append(Module(index, mtype, parent, face, rotation, faces, cell, depth, rot))
+
+        children = raw.get("children", {})
+        if children is None:
+            children = {}
+        if not isinstance(children, Mapping):
+            raise BodyError(_tree_path(faces, "children"),
+                            f"children must be a mapping of face to module, got "
+                            f"{type(children).__name__}")
+        for child_face in children:
+            if child_face not in FACES[mtype]:
+                raise BodyError(_tree_path(faces + (str(child_face),)),
+                                f"a {mtype} has no face {child_face!r} "
+                                f"(faces: {', '.join(FACES[mtype])})")
+        for child_face in FACES[mtype]:
+            if child_face in children and children[child_face] is not None:
+                queue.append((children[child_face], index, child_face, faces + (child_face,),
+                              rot, ancestors))
+    return _finish(name, modules)
+
+
+def _finish(name: str, modules: list[Module]) -> Body:
+    joints = []
+    for m in modules:
+        if m.type == HINGE:
+            joints.append(Joint(
+                index=len(joints),
+                name="joint_" + "_".join(m.faces),
+                module=m.index,
+                cell=m.cell,
+                side=side_of(-float(m.cell[0])),
+                vertical_axis=bool(abs(m.orientation[2, 1]) > 0.5),
+            ))
+    pairs = []
+    for i, a in enumerate(joints):
+        for b in joints[i + 1:]:
+            if sum(abs(p - q) for p, q in zip(a.cell, b.cell)) <= NEIGHBOUR_DISTANCE:
+                pairs.append((a.index, b.index))
+    return Body(name, tuple(modules), tuple(joints), tuple(pairs))
+
+
+def read_structured_file(path: str | Path, what: str) -> Any:
+    """Load a JSON or YAML file (by extension; JSON is tried first for others)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise BodyError("", f"cannot read {what} file {p}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise BodyError("", f"{what} file {p} is not UTF-8 text") from None
+    if p.suffix.lower() in (".yaml", ".yml"):
+        import yaml
+
+        try:
+            return yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise BodyError("", f"{p}: invalid YAML: {exc}") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise BodyError("", f"{p}: invalid JSON at line {exc.lineno} column {exc.colno}: "
+                            f"{exc.msg}") from None
+
+
+def load_body(path: str | Path) -> Body:
+    """Read a robot description file (JSON or YAML); the body is named after the file."""
+    p = Path(path)
+    data = read_structured_file(p, "robot")
+    name = data.get("name") if isinstance(data, Mapping) else None
+    try:
+        return parse_body(data, name=name if isinstance(name, str) and name else p.stem)
+    except BodyError as exc:
+        raise BodyError(exc.path, f"{exc.reason} (in {p})") from None
+
+
+def robots_dir() -> Path:
+    """Folder of the example robots shipped with tol_controller."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        shared = Path(get_package_share_directory("tol_controller")) / "robots"
+        if shared.is_dir():
+            return shared
+    except Exception:  # noqa: BLE001 - not installed in an ament prefix: use the source tree
+        pass
+    return Path(__file__).resolve().parents[1] / "robots"
+
+
+def resolve_robot_file(name_or_path: str | Path, suffix: str = ".json") -> Path:
+    """A path as given if it exists, else an example robot by name ('spider')."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    if len(p.parts) > 1:
+        raise FileNotFoundError(f"no robot file {str(name_or_path)!r}")
+    candidate = robots_dir() / (p.name if p.suffix else p.name + suffix)
+    if candidate.exists():
+        return candidate
+    examples = sorted(f.stem for f in robots_dir().glob("*.json") if ".brain" not in f.name)
+    raise FileNotFoundError(f"no robot file {str(name_or_path)!r} (examples: "
+                            f"{', '.join(examples)})")
+
+
+def brain_file_for(body_file: str | Path) -> Path:
+    """The example brain paired with a body file: spider.json -> spider.brain.json."""
+    p = Path(body_file)
+    return p.with_name(p.stem + ".brain" + p.suffix)

@@ -1,0 +1,169 @@
+"""Controller node: drives a modular robot toward a target with the CPG + steering controller.
+
+    ros2 run tol_controller controller_node                   # spider + spider.brain.json
+    ros2 run tol_controller controller_node --ros-args -p robot:=gecko -p target:="[0.0, 10.0]"
+    ros2 run tol_controller controller_node --ros-args -p pose_source:=pose   # motion capture
+
+Subscribes ``odom`` (nav_msgs/Odometry) -- or ``pose`` (geometry_msgs/PoseStamped, e.g. a
+motion-capture system) with ``pose_source:=pose`` -- and ``target``
+(geometry_msgs/PointStamped, overrides the ``target`` parameter); publishes ``joint_commands``
+(sensor_msgs/JointState, names + positions in radians).
+
+``trigger:=timer`` (default) issues a command every 1/control_rate seconds of the node's clock;
+``trigger:=pose`` issues one per control tick of the incoming pose stamps, which is what a
+lockstep simulator needs. Stale (> input_timeout) or non-finite input makes the controller hold
+the neutral pose and say so; it resumes when input returns. The logic lives in
+tol_controller.controller; this file is wiring.
+"""
+
+from __future__ import annotations
+
+import rclpy
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from tol_controller.body import BodyError, brain_file_for, load_body, resolve_robot_file
+from tol_controller.brain import BrainError, load_brain
+from tol_controller.controller import (
+    ControllerSettings,
+    ControlStatus,
+    TargetedLocomotionController,
+)
+from tol_controller.messages import stamp, stamp_seconds
+from tol_controller.steering import yaw_from_quaternion
+
+
+class ControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("controller_node")
+        p = self.declare_parameter
+        robot = p("robot", "spider").value
+        brain_param = p("brain", "").value
+        target = [float(v) for v in p("target", [10.0, 0.0]).value]
+        settings = ControllerSettings(
+            control_rate=float(p("control_rate", ControllerSettings.control_rate).value),
+            integrator=str(p("integrator", ControllerSettings.integrator).value),
+            steering_exponent=float(p("steering_exponent",
+                                      ControllerSettings.steering_exponent).value),
+            input_timeout=float(p("input_timeout", ControllerSettings.input_timeout).value),
+        )
+        self.trigger = p("trigger", "timer").value
+        pose_source = p("pose_source", "odom").value
+        if self.trigger not in ("timer", "pose"):
+            raise ValueError(f"parameter trigger must be 'timer' or 'pose', got {self.trigger!r}")
+        if pose_source not in ("odom", "pose"):
+            raise ValueError(f"parameter pose_source must be 'odom' or 'pose', got "
+                             f"{pose_source!r}")
+        if len(target) != 2:
+            raise ValueError(f"parameter target must be [x, y], got {target}")
+
+        body_path = resolve_robot_file(robot)
+        brain_path = brain_param or str(brain_file_for(body_path))
+        body = load_body(body_path)
+        brain = load_brain(brain_path)
+        self.controller = TargetedLocomotionController(body, brain, settings)
+        self.names = body.joint_names
+        self.target = (target[0], target[1])
+        self.target_time: float | None = None   # None: from the parameter, never stale
+        self.pose: tuple[float, float, float] | None = None
+        self.pose_time: float | None = None
+        self.status = ControlStatus.NO_POSE
+        self._next_tick: float | None = None
+        self._last: tuple[float, list[float]] | None = None
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub = self.create_publisher(JointState, "joint_commands", reliable)
+        if pose_source == "odom":
+            self.create_subscription(Odometry, "odom", self.on_odom, reliable)
+        else:
+            self.create_subscription(PoseStamped, "pose", self.on_pose, reliable)
+        self.create_subscription(PointStamped, "target", self.on_target, reliable)
+        if self.trigger == "timer":
+            self.create_timer(settings.dt, self.on_timer)
+        self.get_logger().info(
+            f"robot {body.name!r} ({body_path}), brain {brain_path}: joints "
+            f"{', '.join(self.names) or 'none'}; target ({self.target[0]:g}, "
+            f"{self.target[1]:g}); {settings.control_rate:g} Hz, trigger {self.trigger}, "
+            f"pose from {pose_source}")
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_target(self, msg: PointStamped) -> None:
+        self.target = (msg.point.x, msg.point.y)
+        self.target_time = self._now()
+
+    def on_odom(self, msg: Odometry) -> None:
+        self._take_pose(msg.header.stamp, msg.pose.pose)
+
+    def on_pose(self, msg: PoseStamped) -> None:
+        self._take_pose(msg.header.stamp, msg.pose)
+
+    def _take_pose(self, header_stamp, pose) -> None:
+        q = pose.orientation
+        self.pose = (pose.position.x, pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        self.pose_time = self._now()
+        if self.trigger == "pose":
+            self._on_pose_tick(stamp_seconds(header_stamp))
+
+    def _on_pose_tick(self, t: float) -> None:
+        """One command per control tick of the pose stamps; a repeated stamp (the simulator
+        re-sending while it waits) gets the same command again."""
+        if self._last is not None and abs(self._last[0] - t) < 1e-9:
+            self._publish(t, self._last[1])
+            return
+        if self._next_tick is not None and t < self._next_tick - 1e-9:
+            return
+        cmd = self.controller.command(self.pose, self.target, now=t, pose_time=t,
+                                      target_time=None)
+        self._report(cmd.status)
+        self._next_tick = t + self.controller.settings.dt
+        self._last = (t, cmd.positions.tolist())
+        self._publish(t, self._last[1])
+
+    def on_timer(self) -> None:
+        now = self._now()
+        cmd = self.controller.command(self.pose, self.target, now=now, pose_time=self.pose_time,
+                                      target_time=self.target_time)
+        self._report(cmd.status)
+        self._publish(now, cmd.positions.tolist())
+
+    def _publish(self, t: float, positions: list[float]) -> None:
+        msg = JointState(name=self.names, position=positions)
+        msg.header.stamp = stamp(t)
+        self.pub.publish(msg)
+
+    def _report(self, status: ControlStatus) -> None:
+        if status is self.status:
+            return
+        if status is ControlStatus.OK:
+            self.get_logger().info("input ok: driving the robot")
+        else:
+            self.get_logger().warning(f"holding the neutral pose: {status.value}")
+        self.status = status
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (BodyError, BrainError, FileNotFoundError, ValueError) as exc:
+        print(f"controller_node: {exc}", flush=True)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

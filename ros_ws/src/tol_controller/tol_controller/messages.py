@@ -1,0 +1,79 @@
+"""Conversions between bodies/brains and their tol_msgs messages (no rclpy needed).
+
+A body message is the tree flattened breadth-first; converting back rebuilds the tree and
+parses it with body.parse_body, so a message is validated exactly like a file.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
+
+from tol_controller.body import CORE, Body, BodyError, parse_body
+from tol_controller.brain import Brain, BrainError
+from tol_msgs.msg import Body as BodyMsg
+from tol_msgs.msg import Brain as BrainMsg
+from tol_msgs.msg import Module as ModuleMsg
+
+
+def stamp(seconds: float) -> TimeMsg:
+    """builtin_interfaces/Time of a time in seconds (exact to the nanosecond)."""
+    ns = int(round(seconds * 1e9))
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_seconds(t: TimeMsg) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+def body_to_msg(body: Body) -> BodyMsg:
+    msg = BodyMsg(name=body.name)
+    msg.modules = [ModuleMsg(parent=m.parent, face=m.face, type=m.type, rotation=m.rotation)
+                   for m in body.modules]
+    return msg
+
+
+def body_from_msg(msg: BodyMsg) -> Body:
+    """Rebuild and validate a body; BodyError names the offending module (modules[k])."""
+    if not msg.modules:
+        raise BodyError("modules", "a body message needs at least the core")
+    nodes: list[dict[str, Any]] = []
+    for k, m in enumerate(msg.modules):
+        where = f"modules[{k}]"
+        node: dict[str, Any] = {"type": m.type, "children": {}}
+        if k == 0:
+            if m.parent != -1 or m.type != CORE:
+                raise BodyError(where, "modules[0] must be the core with parent -1")
+        else:
+            node["rotation"] = int(m.rotation)
+            if not 0 <= m.parent < k:
+                raise BodyError(f"{where}.parent", f"parent {m.parent} must be the index of an "
+                                                   f"earlier module (0..{k - 1})")
+            siblings = nodes[m.parent]["children"]
+            if m.face in siblings:
+                raise BodyError(f"{where}.face", f"face {m.face!r} of modules[{m.parent}] is "
+                                                 f"used twice")
+            siblings[m.face] = node
+        nodes.append(node)
+    return parse_body(nodes[0], name=msg.name)
+
+
+def brain_to_msg(brain: Brain) -> BrainMsg:
+    return BrainMsg(
+        joints=list(brain.joints),
+        internal=[float(v) for v in brain.internal],
+        pair_first=[int(i) for i, _ in brain.pairs],
+        pair_second=[int(j) for _, j in brain.pairs],
+        coupling=[float(v) for v in brain.coupling],
+    )
+
+
+def brain_from_msg(msg: BrainMsg) -> Brain:
+    if len(msg.pair_first) != len(msg.pair_second):
+        raise BrainError(f"brain: {len(msg.pair_first)} pair_first but {len(msg.pair_second)} "
+                         f"pair_second entries")
+    pairs = tuple((int(i), int(j)) for i, j in zip(msg.pair_first, msg.pair_second))
+    return Brain(tuple(msg.joints), pairs, np.array(msg.internal, dtype=float),
+                 np.array(msg.coupling, dtype=float))

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tol_evolution</name>
+  <version>0.1.0</version>
+  <description>Triangle of Life: CPPN genotypes, evolution with RevDEknn learning, fitness, recording and analysis.</description>
+  <maintainer email="tol@example.org">Triangle of Life maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>tol_msgs</exec_depend>
+  <exec_depend>tol_controller</exec_depend>
+  <exec_depend>tol_sim</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-sklearn</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

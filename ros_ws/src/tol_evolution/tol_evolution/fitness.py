@@ -1,0 +1,183 @@
+"""Targeted-locomotion fitness, the paper's equation 8, per target and averaged over targets.
+
+A trial yields the core's planar path, sampled every 0.2 s with the first sample at the start.
+For a target direction TD the end displacement is measured from the **first sample**, which
+plays the role of the paper's start point O: the robot starts near the origin, not exactly on
+it, and using the true start keeps the spawn offset out of the score. From it::
+
+    gamma = |end - start|                       straight-line displacement
+    delta = atan2(displacement)                 direction actually travelled
+    theta = |delta - TD| wrapped into [0, pi]   deviation angle
+    alpha = gamma sin(theta)                    distance from the end point to the target line
+    beta  = gamma cos(theta)                    signed progress along the target direction
+    L     = sum of distances between consecutive samples
+    F     = |beta| / (L + eps) * (beta / (theta + 1) - omega * alpha),  0 if beta < min_progress
+
+Two readings of the paper are fixed here. Its equation writes beta = sign * (gamma cos theta)
+with sign = -1 when theta >= pi/2; with theta in [0, pi] the cosine is already negative there,
+so taken literally beta would be positive when walking away. The text says beta should be
+negative in that case, so the plain projection gamma cos(theta) is used. And with no
+displacement (gamma = 0) the direction is undefined: theta = beta = alpha = 0 and F = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+TARGET_DIRECTIONS_DEG: tuple[float, float, float] = (0.0, 120.0, 240.0)
+TARGET_DIRECTIONS_RAD: tuple[float, ...] = tuple(math.radians(d) for d in TARGET_DIRECTIONS_DEG)
+TARGET_DISTANCE: float = 10.0
+# Column layout of a path sample array, as in tol_msgs/PathSample: t, x, y, heading.
+SAMPLE_COLUMNS: tuple[str, str, str, str] = ("t", "x", "y", "heading")
+
+
+def _finite(name: str, value: float) -> float:
+    """Return value as a float, raising ValueError naming it if it is not a finite number."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {number}")
+    return number
+
+
+@dataclass(frozen=True)
+class FitnessParams:
+    """Constants of equation 8.
+
+    omega: penalty per metre of distance alpha from the target line (paper: 0.01).
+    epsilon: added to the path length so a motionless robot does not divide by zero (1e-10).
+    min_progress: metres along the target direction below which F is 0, so passive robots
+        cannot take over the population (paper text: 0.10; the authors' code used 0.01).
+    """
+
+    omega: float = 0.01
+    epsilon: float = 1e-10
+    min_progress: float = 0.10
+
+    def __post_init__(self) -> None:
+        """Validate the fields: all finite, omega >= 0, epsilon > 0."""
+        for name in ("omega", "epsilon", "min_progress"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+        if self.omega < 0.0:
+            raise ValueError(f"omega must be >= 0, got {self.omega}")
+        if self.epsilon <= 0.0:
+            raise ValueError(f"epsilon must be > 0, got {self.epsilon}")
+
+
+@dataclass(frozen=True)
+class TargetScore:
+    """Equation 8 and its terms for one trial toward one target (metres and radians)."""
+
+    beta: float
+    alpha: float
+    theta: float
+    gamma: float
+    path_length: float
+    fitness: float
+
+    def as_dict(self) -> dict[str, float]:
+        """Field name to value, for JSON output and bag records."""
+        return asdict(self)
+
+
+def target_point(direction_rad: float, distance: float = TARGET_DISTANCE) -> tuple[float, float]:
+    """(x, y) of the target at ``distance`` metres from the origin in ``direction_rad``."""
+    angle = _finite("direction_rad", direction_rad)
+    radius = _finite("distance", distance)
+    return (radius * math.cos(angle), radius * math.sin(angle))
+
+
+def xy_from_samples(samples: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
+    """The (N, 2) x, y columns of an (N, 4) array of (t, x, y, heading) path samples."""
+    array = np.asarray(samples, dtype=float)
+    if array.ndim != 2 or array.shape[1] != len(SAMPLE_COLUMNS):
+        raise ValueError(
+            f"samples must have shape (N, {len(SAMPLE_COLUMNS)}) with columns "
+            f"{SAMPLE_COLUMNS}, got {array.shape}"
+        )
+    return array[:, 1:3].copy()
+
+
+def _checked_path(xy: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
+    """Return xy as an (N, 2) finite float array with N >= 2, or raise ValueError saying why."""
+    path = np.asarray(xy, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 2:
+        raise ValueError(f"path xy must have shape (N, 2), got {path.shape}")
+    if path.shape[0] < 2:
+        raise ValueError(f"path needs at least 2 samples (start and end), got {path.shape[0]}")
+    bad_rows = np.flatnonzero(~np.isfinite(path).all(axis=1))
+    if bad_rows.size:
+        row = bad_rows[0]
+        raise ValueError(f"path has a non-finite (NaN or inf) sample at row {row}: {path[row]}")
+    return path
+
+
+def path_length(xy: np.ndarray | Sequence[Sequence[float]]) -> float:
+    """Sum of the distances between consecutive samples of an (N, 2) path, metres."""
+    path = _checked_path(xy)
+    return float(np.hypot(*np.diff(path, axis=0).T).sum())
+
+
+def deviation_angle(delta: float, target_direction: float) -> float:
+    """Angle between directions delta and target_direction (radians, any range), in [0, pi].
+
+    Same as the paper's 2 pi - |delta - TD| for |delta - TD| > pi, but it also holds when the
+    two angles differ by more than 3 pi (e.g. a target direction given as 600 degrees).
+    """
+    difference = math.fmod(
+        abs(_finite("delta", delta) - _finite("target_direction", target_direction)), 2.0 * math.pi
+    )
+    return min(difference, 2.0 * math.pi - difference)
+
+
+def score_path(
+    xy: np.ndarray | Sequence[Sequence[float]],
+    target_direction: float,
+    params: FitnessParams = FitnessParams(),
+) -> TargetScore:
+    """Equation 8 for one trial: an (N, 2) path of x, y samples and a target direction (rad).
+
+    Displacement is measured from the first sample (the paper's O). F is 0 when beta <
+    params.min_progress, which includes walking away from the target (beta < 0) and standing
+    still (gamma = 0, where theta, beta and alpha are defined as 0).
+    """
+    path = _checked_path(xy)
+    direction = _finite("target_direction", target_direction)
+    dx, dy = path[-1] - path[0]
+    gamma = float(math.hypot(dx, dy))
+    length = path_length(path)
+    if gamma == 0.0:
+        return TargetScore(0.0, 0.0, 0.0, 0.0, length, 0.0)
+    theta = deviation_angle(math.atan2(dy, dx), direction)
+    alpha = gamma * math.sin(theta)
+    beta = gamma * math.cos(theta)
+    if beta < params.min_progress:
+        fitness = 0.0
+    else:
+        fitness = (
+            abs(beta) / (length + params.epsilon) * (beta / (theta + 1.0) - params.omega * alpha)
+        )
+    return TargetScore(beta, alpha, theta, gamma, length, fitness)
+
+
+def mean_fitness(scores: Sequence[TargetScore]) -> float:
+    """Mean fitness over the targets of one assessment: the robot's fitness in the paper."""
+    if len(scores) == 0:
+        raise ValueError("scores must hold at least one TargetScore, got none")
+    return float(np.mean([score.fitness for score in scores]))
+
+
+def displacement_velocity(xy: np.ndarray | Sequence[Sequence[float]], duration: float) -> float:
+    """|end - start| / duration in m/s: the authors' displacement-velocity descriptor."""
+    path = _checked_path(xy)
+    seconds = _finite("duration", duration)
+    if seconds <= 0.0:
+        raise ValueError(f"duration must be > 0, got {seconds}")
+    dx, dy = path[-1] - path[0]
+    return float(math.hypot(dx, dy)) / seconds

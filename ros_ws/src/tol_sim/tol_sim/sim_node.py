@@ -1,0 +1,274 @@
+"""Simulator node: a PyBullet robot on ROS topics, and fast trials as a service.
+
+    ros2 run tol_sim sim_node                                  # the spider, wall-clock pace
+    ros2 run tol_sim sim_node --ros-args -p robot:=snake -p real_time_factor:=0.0
+    ros2 run tol_sim sim_node --ros-args -r __ns:=/worker1 -p live:=false   # a trial worker
+
+Publishes ``joint_states`` (sensor_msgs/JointState), ``odom`` (nav_msgs/Odometry, core pose in
+frame ``odom``, child ``base_link``) and ``/clock``; subscribes ``joint_commands``
+(sensor_msgs/JointState, names + positions in radians). Service ``run_trials``
+(tol_msgs/srv/RunTrials) runs a batch of fast in-process trials with the tol_controller
+controller and returns each path sampled every 0.2 s.
+
+With ``lockstep`` the simulation publishes the state of control tick k and steps on only after
+the joint command stamped with tick k's time has arrived: a live run then replays the fast
+trial exactly. The physics lives in tol_sim.world / tol_sim.trial; this file is wiring.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from tol_controller.body import BodyError, load_body, resolve_robot_file
+from tol_controller.brain import BrainError
+from tol_controller.controller import ControllerSettings
+from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
+from tol_msgs.msg import PathSample, TrialResult
+from tol_msgs.srv import RunTrials
+from tol_sim.trial import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialRunner
+from tol_sim.world import PhysicsSettings, World
+
+_STATUS = {STATUS_OK: TrialResult.STATUS_OK, STATUS_UNSTABLE: TrialResult.STATUS_UNSTABLE,
+           STATUS_INVALID: TrialResult.STATUS_INVALID}
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__("sim_node")
+        p = self.declare_parameter
+        self.robot_param = p("robot", "spider").value
+        physics = PhysicsSettings(
+            physics_rate=float(p("physics_rate", PhysicsSettings.physics_rate).value),
+            solver_iterations=int(p("solver_iterations", PhysicsSettings.solver_iterations).value),
+            friction=float(p("friction", PhysicsSettings.friction).value),
+        )
+        control = ControllerSettings(
+            control_rate=float(p("control_rate", ControllerSettings.control_rate).value),
+            integrator=str(p("integrator", ControllerSettings.integrator).value),
+            steering_exponent=float(p("steering_exponent",
+                                      ControllerSettings.steering_exponent).value),
+        )
+        self.real_time_factor = float(p("real_time_factor", 1.0).value)
+        self.lockstep = bool(p("lockstep", False).value)
+        self.live = bool(p("live", True).value)
+        publish_rate = float(p("publish_rate", 40.0).value)
+        if not (math.isfinite(self.real_time_factor) and self.real_time_factor >= 0):
+            raise ValueError(f"real_time_factor must be >= 0 (0 = as fast as possible), got "
+                             f"{self.real_time_factor}")
+        self.physics, self.control = physics, control
+        # In lockstep the state goes out once per control tick, else at publish_rate.
+        period = control.dt if self.lockstep else 1.0 / publish_rate
+        self.steps_per_publish = physics.steps_per(period, "the publish period")
+        self.steps_per_control = physics.steps_per(control.dt, "the control period")
+        self.runner = TrialRunner(physics, control)
+        self._trial_lock = threading.Lock()
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.srv = self.create_service(RunTrials, "run_trials", self.on_run_trials,
+                                       callback_group=MutuallyExclusiveCallbackGroup())
+        self._stop = threading.Event()
+        self.thread: threading.Thread | None = None
+        if not self.live:
+            self.get_logger().info("trial worker ready (live simulation off): service "
+                                   f"{self.srv.srv_name}")
+            return
+        path = resolve_robot_file(self.robot_param)
+        self.body = load_body(path)
+        self.world = World(self.body, physics)
+        self.names = self.body.joint_names
+        self.index = {n: i for i, n in enumerate(self.names)}
+        self.targets = np.zeros(len(self.names))
+        self._cmd_lock = threading.Lock()
+        self._cmd_event = threading.Event()
+        self._cmd_stamp: float | None = None
+        self._warned: set[str] = set()
+        self.pub_joints = self.create_publisher(JointState, "joint_states", reliable)
+        self.pub_odom = self.create_publisher(Odometry, "odom", reliable)
+        self.pub_clock = self.create_publisher(Clock, "/clock", reliable)
+        self.create_subscription(JointState, "joint_commands", self.on_command, reliable,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self.get_logger().info(
+            f"robot {self.body.name!r} ({path}): {len(self.body.modules)} modules, joints "
+            f"{', '.join(self.names) or 'none'}; physics {physics.physics_rate:g} Hz, "
+            f"real_time_factor {self.real_time_factor:g}, lockstep {self.lockstep}")
+        self.thread = threading.Thread(target=self._loop, name="sim", daemon=True)
+        self.thread.start()
+
+    # -- live simulation ----------------------------------------------------------------
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text)
+
+    def on_command(self, msg: JointState) -> None:
+        """Take the joint targets that are named and finite; ignore (and report) the rest."""
+        if len(msg.position) != len(msg.name):
+            self._warn_once("len", f"joint_commands with {len(msg.name)} names but "
+                                   f"{len(msg.position)} positions ignored")
+            return
+        with self._cmd_lock:
+            for name, q in zip(msg.name, msg.position):
+                i = self.index.get(name)
+                if i is None:
+                    self._warn_once("name:" + name,
+                                    f"joint_commands names unknown joint {name!r} (robot has "
+                                    f"{', '.join(self.names)})")
+                elif not math.isfinite(q):
+                    self._warn_once("nan:" + name, f"joint_commands: non-finite position for "
+                                                   f"{name} ignored")
+                else:
+                    self.targets[i] = q
+            self._cmd_stamp = stamp_seconds(msg.header.stamp)
+        self._cmd_event.set()
+
+    def _publish_state(self) -> None:
+        w = self.world
+        t = stamp(w.time)
+        self.pub_clock.publish(Clock(clock=t))
+        q, v, e = w.joint_states()
+        js = JointState(name=self.names, position=q.tolist(), velocity=v.tolist(),
+                        effort=e.tolist())
+        js.header.stamp = t
+        self.pub_joints.publish(js)
+        x, y, _ = w.pose2d()
+        pos, orn = w.core_pose()
+        lin_b, ang_b = w.core_twist()
+        od = Odometry()
+        od.header.stamp = t
+        od.header.frame_id = "odom"
+        od.child_frame_id = "base_link"
+        od.pose.pose.position.x, od.pose.pose.position.y = float(x), float(y)
+        od.pose.pose.position.z = float(pos[2])
+        (od.pose.pose.orientation.x, od.pose.pose.orientation.y, od.pose.pose.orientation.z,
+         od.pose.pose.orientation.w) = (float(c) for c in orn)
+        (od.twist.twist.linear.x, od.twist.twist.linear.y,
+         od.twist.twist.linear.z) = (float(c) for c in lin_b)
+        (od.twist.twist.angular.x, od.twist.twist.angular.y,
+         od.twist.twist.angular.z) = (float(c) for c in ang_b)
+        self.pub_odom.publish(od)
+
+    def _wait_for_command(self, tick_time: float) -> bool:
+        """Lockstep: block until the command stamped with this tick arrives; republish the
+        state now and then so a controller that joins late gets it."""
+        waited = 0.0
+        while not self._stop.is_set():
+            with self._cmd_lock:
+                if self._cmd_stamp is not None and abs(self._cmd_stamp - tick_time) < 1e-6:
+                    return True
+            self._cmd_event.wait(0.25)
+            self._cmd_event.clear()
+            waited += 0.25
+            if waited >= 1.0:
+                waited = 0.0
+                self.get_logger().info(f"lockstep: waiting for joint_commands stamped "
+                                       f"t = {tick_time:.3f} s", throttle_duration_sec=10.0)
+                self._publish_state()
+        return False
+
+    def _loop(self) -> None:
+        w = self.world
+        wall0, sim0 = time.monotonic(), w.time
+        try:
+            while not self._stop.is_set() and rclpy.ok():
+                self._publish_state()
+                if self.lockstep and not self._wait_for_command(w.time):
+                    return
+                with self._cmd_lock:
+                    w.set_joint_targets(self.targets)
+                w.step(self.steps_per_publish)
+                problem = w.health()
+                if problem:
+                    self.get_logger().error(f"{problem} at t = {w.time:.2f} s: resetting the "
+                                            f"robot to its start pose")
+                    w.reset()
+                    wall0, sim0 = time.monotonic(), w.time
+                if self.real_time_factor > 0:
+                    ahead = (w.time - sim0) / self.real_time_factor - (time.monotonic() - wall0)
+                    if ahead > 0:
+                        self._stop.wait(ahead)
+        except Exception as exc:  # noqa: BLE001 - report, do not die silently in a thread
+            if rclpy.ok():
+                self.get_logger().error(f"simulation loop stopped: {exc!r}")
+
+    # -- fast trials --------------------------------------------------------------------
+    def on_run_trials(self, request: RunTrials.Request,
+                      response: RunTrials.Response) -> RunTrials.Response:
+        """Run every brain toward every target; a malformed request is refused with a reason,
+        never crashes the node."""
+        req = request.request
+        try:
+            body = body_from_msg(req.body)
+            brains = [brain_from_msg(b) for b in req.brains]
+            for k, brain in enumerate(brains):
+                try:
+                    brain.check_fits(body)
+                except BrainError as exc:
+                    raise BrainError(f"brains[{k}]: {exc}") from None
+            if not req.targets:
+                raise ValueError("no targets")
+            if not (math.isfinite(req.duration) and req.duration > 0):
+                raise ValueError(f"duration must be a positive number of seconds, got "
+                                 f"{req.duration}")
+        except (BodyError, BrainError, ValueError) as exc:
+            response.ok, response.error = False, f"request {req.id!r} refused: {exc}"
+            self.get_logger().warning(response.error)
+            return response
+        worker = self.get_fully_qualified_name()
+        results = []
+        with self._trial_lock:
+            for k, brain in enumerate(brains):
+                for target in req.targets:
+                    out = self.runner.run(body, brain, (target.x, target.y), req.duration)
+                    r = TrialResult(id=req.id, brain_index=k, target=target,
+                                    status=_STATUS[out.status], error=out.error,
+                                    sample_period=out.sample_period,
+                                    path_length=out.path_length, sim_time=out.sim_time,
+                                    wall_time=out.wall_time, worker=worker)
+                    r.path = [PathSample(t=float(s[0]), x=float(s[1]), y=float(s[2]),
+                                         heading=float(s[3])) for s in out.path]
+                    results.append(r)
+        response.ok, response.results = True, results
+        return response
+
+    def shutdown(self) -> None:
+        self._stop.set()
+        if self.thread is not None:
+            self.thread.join(timeout=2.0)
+        self.runner.close()
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (BodyError, FileNotFoundError, ValueError) as exc:
+        print(f"sim_node: {exc}", flush=True)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,137 @@
+"""Fast in-process trials: the tol_controller controller driving a robot in a World.
+
+One trial: reset the world, then for every control tick read the core's pose, ask the
+controller for joint targets, apply them and step the physics to the next tick; the core's
+pose is sampled every ``sample_period`` (0.2 s), the first sample at t = 0. The live simulator
+node runs the very same schedule in lockstep, so both give the same path.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tol_controller.body import Body
+from tol_controller.brain import Brain, BrainError
+from tol_controller.controller import ControllerSettings, TargetedLocomotionController
+from tol_sim.world import PhysicsSettings, World
+
+STATUS_OK, STATUS_UNSTABLE, STATUS_INVALID = "ok", "unstable", "invalid"
+SAMPLE_PERIOD = 0.2
+
+
+@dataclass
+class TrialOutcome:
+    """A trial's path (rows t, x, y, heading) and how it ended."""
+
+    path: np.ndarray
+    target: tuple[float, float]
+    status: str = STATUS_OK
+    error: str = ""
+    sample_period: float = SAMPLE_PERIOD
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == STATUS_OK
+
+    @property
+    def path_length(self) -> float:
+        if len(self.path) < 2:
+            return 0.0
+        return float(np.sum(np.hypot(np.diff(self.path[:, 1]), np.diff(self.path[:, 2]))))
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Physics steps per control tick and per path sample (both must be whole numbers)."""
+
+    steps_per_control: int
+    steps_per_sample: int
+
+    @classmethod
+    def of(cls, physics: PhysicsSettings, control: ControllerSettings,
+           sample_period: float = SAMPLE_PERIOD) -> Schedule:
+        return cls(physics.steps_per(control.dt, "the control period"),
+                   physics.steps_per(sample_period, "the sample period"))
+
+
+class TrialRunner:
+    """Runs trials, keeping one World per body so a batch on one body rebuilds cheaply."""
+
+    def __init__(self, physics: PhysicsSettings | None = None,
+                 control: ControllerSettings | None = None) -> None:
+        self.physics = physics or PhysicsSettings()
+        self.control = control or ControllerSettings()
+        self.schedule = Schedule.of(self.physics, self.control)
+        self._world: World | None = None
+
+    def world_for(self, body: Body) -> World:
+        if self._world is None or self._world.body is not body:
+            if self._world is not None:
+                self._world.close()
+            self._world = World(body, self.physics)
+        return self._world
+
+    def run(self, body: Body, brain: Brain, target: tuple[float, float],
+            duration: float = 50.0) -> TrialOutcome:
+        """One trial toward ``target`` (x, y in metres). Bad input (a brain that does not fit,
+        a bad duration) gives status 'invalid'; a physics blow-up 'unstable' with the path up
+        to that point. Never raises for a bad trial."""
+        start = time.perf_counter()
+        target = (float(target[0]), float(target[1]))
+        empty = np.zeros((0, 4))
+        if not (math.isfinite(duration) and duration > 0):
+            return TrialOutcome(empty, target, STATUS_INVALID,
+                                f"duration must be a positive number of seconds, got {duration}")
+        if not all(math.isfinite(v) for v in target):
+            return TrialOutcome(empty, target, STATUS_INVALID, f"target {target} is not finite")
+        try:
+            controller = TargetedLocomotionController(body, brain, self.control)
+        except (BrainError, ValueError) as exc:
+            return TrialOutcome(empty, target, STATUS_INVALID, str(exc))
+        world = self.world_for(body)
+        world.reset()
+        sched = self.schedule
+        total = int(round(duration * self.physics.physics_rate))
+        samples = [(0.0, *world.pose2d())]
+        status, error = STATUS_OK, ""
+        step = 0
+        while step < total:
+            if step % sched.steps_per_control == 0:
+                pose = world.pose2d()
+                world.set_joint_targets(controller.command(pose, target).positions)
+            nxt = min(total, (step // sched.steps_per_control + 1) * sched.steps_per_control,
+                      (step // sched.steps_per_sample + 1) * sched.steps_per_sample)
+            world.step(nxt - step)
+            step = nxt
+            if step % sched.steps_per_sample == 0 or step == total:
+                problem = world.health()
+                if problem:
+                    status, error = STATUS_UNSTABLE, f"{problem} at t = {world.time:.2f} s"
+                    break
+                if step % sched.steps_per_sample == 0:
+                    samples.append((world.time, *world.pose2d()))
+        return TrialOutcome(np.array(samples, dtype=float), target, status, error,
+                            sim_time=world.time, wall_time=time.perf_counter() - start)
+
+    def close(self) -> None:
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+
+
+def run_trial(body: Body, brain: Brain, target: tuple[float, float], duration: float = 50.0,
+              physics: PhysicsSettings | None = None,
+              control: ControllerSettings | None = None) -> TrialOutcome:
+    """Convenience: one trial in a fresh runner."""
+    runner = TrialRunner(physics, control)
+    try:
+        return runner.run(body, brain, target, duration)
+    finally:
+        runner.close()

@@ -1,0 +1,381 @@
+"""PyBullet world: one modular robot on a plane, built from a tol_controller Body.
+
+Geometry and masses follow the RoboGen modules of the authors' code (SPEC-NOTES). Every rigid
+group of modules (the core or a hinge's moving side, with the bricks and hinge frames fixed
+to it) becomes one PyBullet link with a compound box shape, so a robot has as many links as
+hinges: the cheapest exact articulation. Each World owns its own PyBullet client (DIRECT by
+default), so many worlds run side by side in one process, and ``reset`` rebuilds the
+simulation from scratch so the same inputs always give the identical path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from tol_controller.body import BRICK, CORE, FACE_YAW_DEG, HINGE, Body
+from tol_controller.controller import JOINT_LIMIT
+from tol_controller.steering import yaw_from_quaternion
+
+# Module geometry (m) and mass (kg), RoboGen subset as in the authors' code.
+CORE_SIZE = (0.089, 0.089, 0.045)
+CORE_MASS = 0.090
+BRICK_SIZE = (0.041, 0.041, 0.0355)
+BRICK_MASS = 0.0102
+HINGE_FRAME_SIZE = (0.022, 0.03575, 0.010)
+HINGE_FRAME_MASS = 0.0017
+HINGE_SERVO_SIZE = (0.0245, 0.02575, 0.015)
+HINGE_SERVO_MASS = 0.009
+# Servo: max effort (N m) and speed (rad/s) of the active hinge.
+SERVO_MAX_EFFORT = 0.1766
+SERVO_MAX_VELOCITY = 5.236
+
+_COLOURS = {CORE: (1.0, 0.85, 0.1, 1.0), BRICK: (0.2, 0.45, 0.9, 1.0),
+            HINGE: (0.9, 0.3, 0.2, 1.0)}
+
+
+@dataclass(frozen=True)
+class PhysicsSettings:
+    """Named physics parameters; see docs/physics.md for why these defaults."""
+
+    physics_rate: float = 240.0          # Hz, physics steps per simulated second
+    solver_iterations: int = 10          # constraint solver iterations per step
+    friction: float = 1.0                # lateral friction of modules and ground
+    servo_position_gain: float = 0.3     # PyBullet position-control gain of the servos
+    servo_velocity_gain: float = 1.0
+    max_effort: float = SERVO_MAX_EFFORT
+    max_velocity: float = SERVO_MAX_VELOCITY
+    joint_limit: float = JOINT_LIMIT
+    gravity: float = 9.81
+    # Blow-up detection: the trial stops and reports when any of these is crossed.
+    max_speed: float = 5.0               # m/s of the core (servos move a robot << 1 m/s)
+    max_height: float = 1.0              # m above the ground (the robot left it)
+
+    def __post_init__(self) -> None:
+        for name in ("physics_rate", "max_effort", "max_velocity", "joint_limit", "max_speed",
+                     "max_height", "servo_position_gain", "servo_velocity_gain"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"physics setting {name} must be a positive number, got {v!r}")
+        for name in ("friction", "gravity"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"physics setting {name} must be >= 0, got {v!r}")
+        if not (isinstance(self.solver_iterations, int) and self.solver_iterations > 0):
+            raise ValueError(f"physics setting solver_iterations must be a positive integer, "
+                             f"got {self.solver_iterations!r}")
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.physics_rate
+
+    def steps_per(self, period: float, what: str) -> int:
+        """Physics steps in ``period`` seconds; refuse a period that is not a whole number."""
+        n = period * self.physics_rate
+        if n < 1 or abs(n - round(n)) > 1e-6:
+            raise ValueError(f"{what} of {period:g} s is not a whole number of physics steps at "
+                             f"{self.physics_rate:g} Hz")
+        return int(round(n))
+
+
+@dataclass
+class _Box:
+    half: np.ndarray
+    pos: np.ndarray        # body frame at zero joint angles
+    rot: np.ndarray
+    mass: float
+    colour: tuple[float, float, float, float]
+
+
+@dataclass
+class _Link:
+    frame_pos: np.ndarray  # link frame in the body frame (zero joint angles)
+    frame_rot: np.ndarray
+    parent: int            # index into links, -1 = base (the core's group)
+    boxes: list[_Box] = field(default_factory=list)
+
+
+def _rz(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _quat(rot: np.ndarray) -> list[float]:
+    """xyzw quaternion of a rotation matrix (rotations here are multiples of 90 degrees)."""
+    m = rot
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
+    return [float(v) for v in q]
+
+
+def _face_offset(mtype: str, face: str) -> np.ndarray:
+    """Attachment point of a face in the module frame (x away from the module's parent)."""
+    if mtype == CORE:
+        half = CORE_SIZE[0] / 2
+        d = _rz(FACE_YAW_DEG[face])[:, 0]
+        return d * half
+    if mtype == BRICK:
+        length, width = BRICK_SIZE[0], BRICK_SIZE[1]
+        return {"front": np.array([length, 0, 0]), "left": np.array([length / 2, width / 2, 0]),
+                "right": np.array([length / 2, -width / 2, 0])}[face]
+    return np.array([HINGE_FRAME_SIZE[0] + HINGE_SERVO_SIZE[0], 0.0, 0.0])
+
+
+def layout(body: Body) -> tuple[list[_Link], list[int]]:
+    """Rigid groups of the body as links, and the link index of each joint (body order)."""
+    links = [_Link(np.zeros(3), np.eye(3), -1)]
+    origin: dict[int, np.ndarray] = {}   # module index -> module frame origin (body frame)
+    link_of: dict[int, int] = {}         # module index -> link holding its children
+    joint_links: list[int] = []
+    for m in body.modules:
+        rot = m.orientation
+        if m.type == CORE:
+            origin[m.index] = np.zeros(3)
+            links[0].boxes.append(_Box(np.array(CORE_SIZE) / 2, np.zeros(3), np.eye(3),
+                                       CORE_MASS, _COLOURS[CORE]))
+            link_of[m.index] = 0
+            continue
+        parent = body.modules[m.parent]
+        o = origin[m.parent] + parent.orientation @ _face_offset(parent.type, m.face)
+        origin[m.index] = o
+        plink = link_of[m.parent]
+        if m.type == BRICK:
+            links[plink].boxes.append(_Box(np.array(BRICK_SIZE) / 2,
+                                           o + rot @ np.array([BRICK_SIZE[0] / 2, 0, 0]), rot,
+                                           BRICK_MASS, _COLOURS[BRICK]))
+            link_of[m.index] = plink
+        else:
+            fl, sl = HINGE_FRAME_SIZE[0], HINGE_SERVO_SIZE[0]
+            links[plink].boxes.append(_Box(np.array(HINGE_FRAME_SIZE) / 2,
+                                           o + rot @ np.array([fl / 2, 0, 0]), rot,
+                                           HINGE_FRAME_MASS, _COLOURS[HINGE]))
+            joint_pos = o + rot @ np.array([fl, 0, 0])
+            link = _Link(joint_pos, rot, plink)
+            link.boxes.append(_Box(np.array(HINGE_SERVO_SIZE) / 2,
+                                   joint_pos + rot @ np.array([sl / 2, 0, 0]), rot,
+                                   HINGE_SERVO_MASS, _COLOURS[HINGE]))
+            links.append(link)
+            link_of[m.index] = len(links) - 1
+            joint_links.append(len(links) - 1)
+    return links, joint_links
+
+
+def _local(link: _Link, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return link.frame_rot.T @ (pos - link.frame_pos), link.frame_rot.T @ rot
+
+
+class World:
+    """A plane and one robot in an own PyBullet client. Not thread-safe; one per worker."""
+
+    def __init__(self, body: Body, settings: PhysicsSettings | None = None,
+                 gui: bool = False, visuals: bool = False) -> None:
+        self.body = body
+        self.settings = settings or PhysicsSettings()
+        self._visuals = visuals or gui
+        self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self._client < 0:
+            raise RuntimeError("cannot start a PyBullet client")
+        self._links, self._joint_links = layout(body)
+        self.robot = -1
+        self.reset()
+
+    # -- construction -------------------------------------------------------------------
+    def reset(self) -> None:
+        """Rebuild the world: robot at the origin, identity orientation, resting on the plane,
+        joints at 0. A rebuilt world replays exactly (no solver state carried over)."""
+        c, s = self._client, self.settings
+        pb.resetSimulation(physicsClientId=c)
+        pb.setGravity(0, 0, -s.gravity, physicsClientId=c)
+        pb.setPhysicsEngineParameter(fixedTimeStep=s.dt, numSolverIterations=s.solver_iterations,
+                                     numSubSteps=0, deterministicOverlappingPairs=1,
+                                     physicsClientId=c)
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        self.ground = pb.createMultiBody(0, plane, physicsClientId=c)
+        pb.changeDynamics(self.ground, -1, lateralFriction=s.friction, physicsClientId=c)
+        self.robot = self._create_robot()
+        self.joint_indices = [li - 1 for li in self._joint_links]  # pybullet link index
+        for j in self.joint_indices:
+            # Disable the default velocity motor; we drive every joint by position control.
+            pb.setJointMotorControl2(self.robot, j, pb.VELOCITY_CONTROL, force=0,
+                                     physicsClientId=c)
+        for li in range(-1, len(self._links) - 1):
+            pb.changeDynamics(self.robot, li, lateralFriction=s.friction, physicsClientId=c)
+        self.set_joint_targets(np.zeros(len(self.joint_indices)))
+        self.steps = 0
+
+    def _shape(self, link: _Link) -> tuple[int, int, np.ndarray, float]:
+        c = self._client
+        mass = sum(b.mass for b in link.boxes)
+        com_body = sum(b.mass * b.pos for b in link.boxes) / mass
+        com, _ = _local(link, com_body, np.eye(3))
+        halves, positions, orns, colours = [], [], [], []
+        for b in link.boxes:
+            p, r = _local(link, b.pos, b.rot)
+            halves.append([float(v) for v in b.half])
+            positions.append([float(v) for v in p])
+            orns.append(_quat(r))
+            colours.append(b.colour)
+        col = pb.createCollisionShapeArray([pb.GEOM_BOX] * len(halves), halfExtents=halves,
+                                           collisionFramePositions=positions,
+                                           collisionFrameOrientations=orns, physicsClientId=c)
+        vis = -1
+        if self._visuals:
+            vis = pb.createVisualShapeArray([pb.GEOM_BOX] * len(halves), halfExtents=halves,
+                                            visualFramePositions=positions,
+                                            visualFrameOrientations=orns, rgbaColors=colours,
+                                            physicsClientId=c)
+        return col, vis, com, mass
+
+    def _create_robot(self) -> int:
+        c = self._client
+        shapes = [self._shape(link) for link in self._links]
+        lowest = min(b.pos[2] - float(np.abs(b.rot[2]) @ b.half)
+                     for link in self._links for b in link.boxes)
+        base_col, base_vis, base_com, base_mass = shapes[0]
+        self._base_com = base_com
+        masses, cols, viss, positions, orns, inertial, parents = [], [], [], [], [], [], []
+        for i, link in enumerate(self._links[1:], start=1):
+            col, vis, com, mass = shapes[i]
+            parent = self._links[link.parent]
+            pos, rot = _local(parent, link.frame_pos, link.frame_rot)
+            masses.append(mass)
+            cols.append(col)
+            viss.append(vis)
+            positions.append([float(v) for v in pos])
+            orns.append(_quat(rot))
+            inertial.append([float(v) for v in com])
+            parents.append(link.parent)
+        n = len(masses)
+        return pb.createMultiBody(
+            baseMass=base_mass, baseCollisionShapeIndex=base_col, baseVisualShapeIndex=base_vis,
+            # basePosition is the base link frame (the core's centre); the child link poses are
+            # relative to their parent's link frame (checked against getLinkState).
+            basePosition=[0.0, 0.0, float(-lowest)],
+            baseOrientation=[0, 0, 0, 1],
+            baseInertialFramePosition=[float(v) for v in base_com],
+            linkMasses=masses, linkCollisionShapeIndices=cols, linkVisualShapeIndices=viss,
+            linkPositions=positions, linkOrientations=orns,
+            linkInertialFramePositions=inertial,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+            linkParentIndices=parents, linkJointTypes=[pb.JOINT_REVOLUTE] * n,
+            # A hinge turns about its module's y axis.
+            linkJointAxis=[[0.0, 1.0, 0.0]] * n, physicsClientId=c)
+
+    # -- stepping and state -------------------------------------------------------------
+    def set_joint_targets(self, positions: np.ndarray) -> None:
+        """Position targets (rad) for the servos, clamped to the joint limits."""
+        s, c = self.settings, self._client
+        targets = np.clip(np.nan_to_num(np.asarray(positions, dtype=float)), -s.joint_limit,
+                          s.joint_limit)
+        for j, q in zip(self.joint_indices, targets):
+            pb.setJointMotorControl2(self.robot, j, pb.POSITION_CONTROL, targetPosition=float(q),
+                                     force=s.max_effort, maxVelocity=s.max_velocity,
+                                     positionGain=s.servo_position_gain,
+                                     velocityGain=s.servo_velocity_gain, physicsClientId=c)
+
+    def step(self, n: int = 1) -> None:
+        c = self._client
+        for _ in range(n):
+            pb.stepSimulation(physicsClientId=c)
+        self.steps += n
+
+    @property
+    def time(self) -> float:
+        return self.steps * self.settings.dt
+
+    def core_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position of the core's centre and its xyzw orientation in the world frame."""
+        pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self._client)
+        rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return np.asarray(pos) - rot @ self._base_com, np.asarray(orn)
+
+    def pose2d(self) -> tuple[float, float, float]:
+        """(x, y, heading) of the core: heading is the yaw of its forward (front-face) axis."""
+        pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self._client)
+        x, y, z, w = orn
+        b = self._base_com
+        # The base pose PyBullet reports is its centre of mass; shift back to the core centre.
+        cx = pos[0] - ((1 - 2 * (y * y + z * z)) * b[0] + 2 * (x * y - z * w) * b[1]
+                       + 2 * (x * z + y * w) * b[2])
+        cy = pos[1] - (2 * (x * y + z * w) * b[0] + (1 - 2 * (x * x + z * z)) * b[1]
+                       + 2 * (y * z - x * w) * b[2])
+        return cx, cy, yaw_from_quaternion(x, y, z, w)
+
+    def joint_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions (rad), velocities (rad/s) and applied efforts (N m) in joint order."""
+        states = pb.getJointStates(self.robot, self.joint_indices, physicsClientId=self._client)
+        if not states:
+            empty = np.zeros(0)
+            return empty, empty, empty
+        q, v, _, e = zip(*states)
+        return np.array(q), np.array(v), np.array(e)
+
+    def core_twist(self) -> tuple[np.ndarray, np.ndarray]:
+        """Linear and angular velocity of the core expressed in its own frame (base_link), as
+        nav_msgs/Odometry wants them."""
+        c = self._client
+        _, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=c)
+        rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        lin, ang = pb.getBaseVelocity(self.robot, physicsClientId=c)
+        return rot.T @ np.asarray(lin), rot.T @ np.asarray(ang)
+
+    def health(self) -> str:
+        """'' while the simulation is sane, else what went wrong (NaN, speed, height)."""
+        s = self.settings
+        pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self._client)
+        lin, _ = pb.getBaseVelocity(self.robot, physicsClientId=self._client)
+        values = (*pos, *orn, *lin)
+        if not all(math.isfinite(v) for v in values):
+            return "physics blew up: the robot's state is not finite"
+        speed = math.sqrt(lin[0] ** 2 + lin[1] ** 2 + lin[2] ** 2)
+        if speed > s.max_speed:
+            return f"physics blew up: core speed {speed:.3g} m/s > max_speed {s.max_speed:g}"
+        if pos[2] > s.max_height:
+            return f"physics blew up: the robot left the ground (z = {pos[2]:.3g} m)"
+        if pos[2] < -0.5:
+            return f"physics blew up: the robot fell through the ground (z = {pos[2]:.3g} m)"
+        return ""
+
+    def render(self, width: int = 640, height: int = 480, distance: float = 0.6,
+               yaw: float = 45.0, pitch: float = -35.0) -> np.ndarray:
+        """An RGB image of the robot (offscreen, TinyRenderer); build with visuals=True."""
+        target, _ = self.core_pose()
+        view = pb.computeViewMatrixFromYawPitchRoll(target.tolist(), distance, yaw, pitch, 0, 2,
+                                                    physicsClientId=self._client)
+        proj = pb.computeProjectionMatrixFOV(50, width / height, 0.01, 10,
+                                             physicsClientId=self._client)
+        _, _, rgba, _, _ = pb.getCameraImage(width, height, view, proj,
+                                             renderer=pb.ER_TINY_RENDERER,
+                                             physicsClientId=self._client)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+
+    def close(self) -> None:
+        if self._client >= 0:
+            pb.disconnect(physicsClientId=self._client)
+            self._client = -1
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
