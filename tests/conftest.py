@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-import itertools
-import os
+import fcntl
+import random
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,12 +31,28 @@ def random_brain(body: Body, seed: int = 0, scale: float = 1.0) -> Brain:
     return Brain.from_weights(body, rng.uniform(-scale, scale, Brain.size_for(body)))
 
 
-# ROS domain ids for integration tests: a block per pytest process, one id per test, so tests
-# (and parallel test runs) never hear each other. Fast DDS supports ids 0..232 on Linux.
-_domains = itertools.count()
+# ROS domain ids for integration tests: each test holds an exclusive lock on its id for its
+# whole duration, so no two tests -- in this run or in a parallel one on the same machine --
+# share a domain. Fast DDS supports ids 0..232 on Linux; 1..200 are used here.
+_LOCKS = Path(tempfile.gettempdir()) / "tol-ros-domains"
 
 
 @pytest.fixture
-def ros_domain() -> int:
-    base = int(os.environ.get("ROS_DOMAIN_ID", "0"))
-    return 1 + (base * 7 + os.getpid() + next(_domains)) % 200
+def ros_domain():
+    _LOCKS.mkdir(exist_ok=True)
+    start = random.SystemRandom().randrange(200)
+    for k in range(200):
+        domain = 1 + (start + k) % 200
+        handle = open(_LOCKS / f"{domain}.lock", "w")  # noqa: SIM115 - held for the test
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        try:
+            yield domain
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+            handle.close()
+        return
+    raise RuntimeError("no free ROS domain id in 1..200")

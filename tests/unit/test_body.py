@@ -621,10 +621,17 @@ def test_shipped_snake_alternates_hinge_axes():
     assert all(m.cell[0] == 0 and m.cell[2] == 0 for m in body.modules)
 
 
-def test_shipped_gecko_has_a_leg_on_each_side_of_each_girdle():
+def test_shipped_gecko_has_front_legs_that_swing_and_hind_legs_that_lift():
+    # Core: left/right hinges rolled 90 (vertical axis, swing fore-aft); a hip brick on the
+    # back face carries two hinges rolled 0 (horizontal axis, lift). The hip brick faces
+    # backwards, so its "left" leg is on the robot's right. Each leg ends in a brick foot.
     body = load_body(resolve_robot_file("gecko"))
-    legs = [j for j in body.joints if not j.vertical_axis]
-    spine = [j for j in body.joints if j.vertical_axis]
-    assert sorted(j.side for j in legs) == [RIGHT, RIGHT, LEFT, LEFT]
-    assert [j.side for j in spine] == [AXIS, AXIS]
-    assert all(j.cell[2] == 0 for j in body.joints)
+    assert len(body.modules) == 10
+    assert body.joint_names == ["joint_left", "joint_right", "joint_back_left",
+                                "joint_back_right"]
+    assert [j.side for j in body.joints] == [LEFT, RIGHT, RIGHT, LEFT]
+    assert [j.vertical_axis for j in body.joints] == [True, True, False, False]
+    assert [j.cell for j in body.joints] == [(-1, 0, 0), (1, 0, 0), (1, -1, 0), (-1, -1, 0)]
+    # Manhattan distance <= 2: left-right (2), left-back_right (1), right-back_left (1),
+    # back_left-back_right (2); left-back_left and right-back_right are 3 apart.
+    assert body.pairs == ((0, 1), (0, 3), (1, 2), (2, 3))

@@ -69,7 +69,7 @@ def test_size_for_is_joints_plus_pairs():
 
 
 @pytest.mark.parametrize(("name", "size"), [("spider", 4 + 6), ("snake", 7 + 11),
-                                            ("gecko", 6 + 7)])
+                                            ("gecko", 4 + 4)])
 def test_size_for_shipped_robots(name, size):
     body = load_body(robots_dir() / f"{name}.json")
     assert Brain.size_for(body) == len(body.joints) + len(body.pairs) == size

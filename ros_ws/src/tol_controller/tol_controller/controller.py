@@ -28,6 +28,15 @@ JOINT_LIMIT = math.radians(45.0)
 _RK4_STABILITY = 2.8
 
 
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _stale(now: float, stamp: float | None, timeout: float) -> bool:
+    """A stamp older than the timeout, or not a finite time at all, is stale."""
+    return stamp is not None and (not math.isfinite(stamp) or now - stamp > timeout)
+
+
 class ControlStatus(enum.Enum):
     OK = "ok"
     NO_POSE = "waiting for the first pose"
@@ -36,6 +45,7 @@ class ControlStatus(enum.Enum):
     STALE_TARGET = "target input is stale"
     BAD_POSE = "pose input is not finite"
     BAD_TARGET = "target input is not finite"
+    CPG_DIVERGED = "the CPG diverged (unstable integrator for these weights); restarted"
 
 
 @dataclass(frozen=True)
@@ -46,18 +56,24 @@ class ControllerSettings:
     integrator: str = "rk4"
     steering_exponent: float = DEFAULT_EXPONENT
     input_timeout: float = 0.5
+    # A streamed target goes stale like the pose; <= 0: a target holds until the next one.
+    target_timeout: float = 0.5
     joint_limit: float = JOINT_LIMIT
 
     def __post_init__(self) -> None:
         for name in ("control_rate", "input_timeout", "joint_limit"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (_is_number(value) and math.isfinite(value) and value > 0):
                 raise ValueError(f"controller setting {name} must be a positive number, "
                                  f"got {value!r}")
+        if not (_is_number(self.target_timeout) and math.isfinite(self.target_timeout)):
+            raise ValueError(f"controller setting target_timeout must be a number, got "
+                             f"{self.target_timeout!r}")
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"controller setting integrator must be one of "
                              f"{', '.join(INTEGRATORS)}, got {self.integrator!r}")
-        if not (math.isfinite(self.steering_exponent) and self.steering_exponent >= 0):
+        if not (_is_number(self.steering_exponent) and math.isfinite(self.steering_exponent)
+                and self.steering_exponent >= 0):
             raise ValueError(f"controller setting steering_exponent must be >= 0, got "
                              f"{self.steering_exponent!r}")
 
@@ -123,9 +139,9 @@ class TargetedLocomotionController:
             return self._hold(ControlStatus.NO_POSE)
         if target is None:
             return self._hold(ControlStatus.NO_TARGET)
-        if pose_time is not None and now - pose_time > s.input_timeout:
+        if _stale(now, pose_time, s.input_timeout):
             return self._hold(ControlStatus.STALE_POSE)
-        if target_time is not None and now - target_time > s.input_timeout:
+        if s.target_timeout > 0 and _stale(now, target_time, s.target_timeout):
             return self._hold(ControlStatus.STALE_TARGET)
         x, y, heading = pose
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(heading)):
@@ -135,8 +151,11 @@ class TargetedLocomotionController:
             return self._hold(ControlStatus.BAD_TARGET)
         theta = heading_error(x, y, heading, tx, ty)
         out = self.cpg.output() * steering_gains(theta, self._sides, s.steering_exponent)
+        if not np.isfinite(out).all():
+            # Only an unstable integrator (euler grows every oscillator) gets here.
+            self.cpg.reset()
+            return self._hold(ControlStatus.CPG_DIVERGED)
         self.cpg.step()
         self.ticks += 1
-        # The CPG is bounded for stable settings; the clip also keeps commands inside the
-        # servo's range whatever the output.
+        # tanh keeps outputs in (-1, 1); the clip keeps them inside the servo's range.
         return Command(np.clip(out, -s.joint_limit, s.joint_limit), ControlStatus.OK, theta)

@@ -50,6 +50,7 @@ class ControllerNode(Node):
             steering_exponent=float(p("steering_exponent",
                                       ControllerSettings.steering_exponent).value),
             input_timeout=float(p("input_timeout", ControllerSettings.input_timeout).value),
+            target_timeout=float(p("target_timeout", ControllerSettings.target_timeout).value),
         )
         self.trigger = p("trigger", "timer").value
         pose_source = p("pose_source", "odom").value

@@ -10,12 +10,12 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
-
-from tol_controller.body import CORE, Body, BodyError, parse_body
-from tol_controller.brain import Brain, BrainError
 from tol_msgs.msg import Body as BodyMsg
 from tol_msgs.msg import Brain as BrainMsg
 from tol_msgs.msg import Module as ModuleMsg
+
+from tol_controller.body import CORE, Body, BodyError, parse_body
+from tol_controller.brain import Brain, BrainError
 
 
 def stamp(seconds: float) -> TimeMsg:

@@ -30,13 +30,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from tol_msgs.msg import PathSample, TrialResult
+from tol_msgs.srv import RunTrials
 
 from tol_controller.body import BodyError, load_body, resolve_robot_file
 from tol_controller.brain import BrainError
 from tol_controller.controller import ControllerSettings
 from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
-from tol_msgs.msg import PathSample, TrialResult
-from tol_msgs.srv import RunTrials
 from tol_sim.trial import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialRunner
 from tol_sim.world import PhysicsSettings, World
 
@@ -210,12 +210,16 @@ class SimNode(Node):
         req = request.request
         try:
             body = body_from_msg(req.body)
-            brains = [brain_from_msg(b) for b in req.brains]
-            for k, brain in enumerate(brains):
+            brains = []
+            for k, msg in enumerate(req.brains):
                 try:
+                    brain = brain_from_msg(msg)
                     brain.check_fits(body)
                 except BrainError as exc:
                     raise BrainError(f"brains[{k}]: {exc}") from None
+                brains.append(brain)
+            if not brains:
+                raise ValueError("no brains")
             if not req.targets:
                 raise ValueError("no targets")
             if not (math.isfinite(req.duration) and req.duration > 0):

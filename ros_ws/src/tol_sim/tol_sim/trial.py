@@ -110,13 +110,14 @@ class TrialRunner:
                       (step // sched.steps_per_sample + 1) * sched.steps_per_sample)
             world.step(nxt - step)
             step = nxt
-            if step % sched.steps_per_sample == 0 or step == total:
-                problem = world.health()
-                if problem:
-                    status, error = STATUS_UNSTABLE, f"{problem} at t = {world.time:.2f} s"
-                    break
-                if step % sched.steps_per_sample == 0:
-                    samples.append((world.time, *world.pose2d()))
+            # Checked at every control tick and sample: a blow-up the solver recovers from
+            # within a few steps must not go unnoticed.
+            problem = world.health()
+            if problem:
+                status, error = STATUS_UNSTABLE, f"{problem} at t = {world.time:.3f} s"
+                break
+            if step % sched.steps_per_sample == 0:
+                samples.append((world.time, *world.pose2d()))
         return TrialOutcome(np.array(samples, dtype=float), target, status, error,
                             sim_time=world.time, wall_time=time.perf_counter() - start)
 

@@ -43,6 +43,9 @@ class PhysicsSettings:
 
     physics_rate: float = 240.0          # Hz, physics steps per simulated second
     solver_iterations: int = 10          # constraint solver iterations per step
+    # Distance (m) at which Bullet keeps contact points; its 0.02 default makes every module
+    # hovering within 2 cm of the ground a contact to solve, about 20 % of the step time.
+    contact_threshold: float = 0.002
     friction: float = 1.0                # lateral friction of modules and ground
     servo_position_gain: float = 0.3     # PyBullet position-control gain of the servos
     servo_velocity_gain: float = 1.0
@@ -55,8 +58,9 @@ class PhysicsSettings:
     max_height: float = 1.0              # m above the ground (the robot left it)
 
     def __post_init__(self) -> None:
-        for name in ("physics_rate", "max_effort", "max_velocity", "joint_limit", "max_speed",
-                     "max_height", "servo_position_gain", "servo_velocity_gain"):
+        for name in ("physics_rate", "contact_threshold", "max_effort", "max_velocity",
+                     "joint_limit", "max_speed", "max_height", "servo_position_gain",
+                     "servo_velocity_gain"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"physics setting {name} must be a positive number, got {v!r}")
@@ -202,6 +206,7 @@ class World:
         pb.setGravity(0, 0, -s.gravity, physicsClientId=c)
         pb.setPhysicsEngineParameter(fixedTimeStep=s.dt, numSolverIterations=s.solver_iterations,
                                      numSubSteps=0, deterministicOverlappingPairs=1,
+                                     contactBreakingThreshold=s.contact_threshold,
                                      physicsClientId=c)
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
         self.ground = pb.createMultiBody(0, plane, physicsClientId=c)

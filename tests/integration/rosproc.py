@@ -1,0 +1,121 @@
+"""Helpers for integration tests: real nodes in separate processes, an rclpy client per test.
+
+Every test passes its own ROS domain id (conftest.ros_domain) to the processes it starts and
+to its client context, with localhost-only discovery, so tests never hear each other.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from pathlib import Path
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+ROOT = Path(__file__).resolve().parents[2]
+ROS2 = ROOT / "scripts" / "bin" / "ros2"
+
+
+def ros_env(domain: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class NodeProcess:
+    """`ros2 run PKG EXE ARGS` in its own process group, output kept in a log file."""
+
+    def __init__(self, domain: int, pkg: str, exe: str, *args: str) -> None:
+        self.log = tempfile.NamedTemporaryFile("w+", prefix=f"{exe}-", suffix=".log",
+                                               delete=False)
+        self.proc = subprocess.Popen([str(ROS2), "run", pkg, exe, *args], env=ros_env(domain),
+                                     stdout=self.log, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+
+    def output(self) -> str:
+        self.log.flush()
+        return Path(self.log.name).read_text()
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> int:
+        if self.alive():
+            os.killpg(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        return self.proc.returncode
+
+    def kill(self) -> None:
+        if self.alive():
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
+
+
+@contextmanager
+def nodes(domain: int, *specs: tuple[str, ...]):
+    """Start several nodes; stop them all afterwards (even when the test fails)."""
+    procs = [NodeProcess(domain, *spec) for spec in specs]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.stop()
+
+
+class Client:
+    """An rclpy node in its own context (domain), spun by hand with spin_once."""
+
+    def __init__(self, domain: int, name: str = "test_client") -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node: Node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str = "") -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout:g} s waiting for {what or done}")
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def call(self, client, request, timeout: float = 60.0):
+        """Call a service with a spin_once loop (spin_until_future_complete leaks in this
+        rclpy wheel, see ROS2-FROM-PIP)."""
+        self.spin_until(client.service_is_ready, 30.0, f"service {client.srv_name}")
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f"a response from {client.srv_name}")
+        return future.result()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@contextmanager
+def client(domain: int, name: str = "test_client"):
+    c = Client(domain, name)
+    try:
+        yield c
+    finally:
+        c.close()

@@ -1,0 +1,137 @@
+"""The live loop over real ROS 2 topics: sim_node and controller_node as separate processes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosproc import client, nodes
+from sensor_msgs.msg import JointState
+
+from tol_controller.body import brain_file_for, load_body, resolve_robot_file
+from tol_controller.brain import load_brain
+from tol_controller.messages import stamp_seconds
+from tol_controller.steering import yaw_from_quaternion
+from tol_sim.trial import TrialRunner
+
+pytestmark = pytest.mark.ros
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def test_default_nodes_walk_the_example_robot_and_topics_carry_the_documented_types(ros_domain):
+    with nodes(ros_domain, ("tol_sim", "sim_node"),
+               ("tol_controller", "controller_node")) as (sim, ctl), client(ros_domain) as c:
+        odom: list[Odometry] = []
+        commands: list[JointState] = []
+        c.node.create_subscription(Odometry, "odom", odom.append, RELIABLE)
+        c.node.create_subscription(JointState, "joint_commands", commands.append, RELIABLE)
+        c.spin_until(lambda: len(odom) > 20 and len(commands) > 10, 60.0,
+                     f"odom and commands (sim: {sim.output()[-300:]} ctl: {ctl.output()[-300:]})")
+        c.spin_for(3.0)
+        types = dict(c.node.get_topic_names_and_types())
+        assert types["/joint_states"] == ["sensor_msgs/msg/JointState"]
+        assert types["/joint_commands"] == ["sensor_msgs/msg/JointState"]
+        assert types["/odom"] == ["nav_msgs/msg/Odometry"]
+        assert types["/clock"] == ["rosgraph_msgs/msg/Clock"]
+        assert types["/target"] == ["geometry_msgs/msg/PointStamped"]
+        body = load_body(resolve_robot_file("spider"))
+        assert list(commands[-1].name) == body.joint_names
+        assert any(abs(q) > 0.05 for m in commands for q in m.position), "no joint moves"
+        assert all(abs(q) <= math.radians(45) + 1e-9 for m in commands for q in m.position)
+        assert odom[-1].header.frame_id == "odom" and odom[-1].child_frame_id == "base_link"
+        first, last = odom[0].pose.pose.position, odom[-1].pose.pose.position
+        assert math.hypot(last.x - first.x, last.y - first.y) > 1e-4, "the robot did not move"
+        assert sim.alive() and ctl.alive()
+
+
+def test_lockstep_live_run_reproduces_the_fast_trial_exactly(ros_domain):
+    """sim_node (lockstep) + controller_node (trigger on pose) in two processes give the same
+    path, bit for bit, as the fast in-process trial for the same body, brain and target."""
+    target = (-3.0, 6.0)
+    duration = 6.0
+    with nodes(ros_domain,
+               ("tol_sim", "sim_node", "--ros-args", "-p", "robot:=spider",
+                "-p", "lockstep:=true", "-p", "real_time_factor:=0.0"),
+               ("tol_controller", "controller_node", "--ros-args", "-p", "robot:=spider",
+                "-p", "trigger:=pose", "-p", f"target:=[{target[0]}, {target[1]}]")
+               ) as (sim, ctl), client(ros_domain) as c:
+        odom: dict[float, tuple[float, float, float]] = {}
+
+        def take(m: Odometry) -> None:
+            q = m.pose.pose.orientation
+            odom[round(stamp_seconds(m.header.stamp), 6)] = (
+                m.pose.pose.position.x, m.pose.pose.position.y,
+                yaw_from_quaternion(q.x, q.y, q.z, q.w))
+
+        c.node.create_subscription(Odometry, "odom", take, RELIABLE)
+        c.spin_until(lambda: max(odom, default=0.0) >= duration, 120.0,
+                     f"lockstep odom up to {duration} s (sim: {sim.output()[-400:]}; "
+                     f"ctl: {ctl.output()[-400:]})")
+
+    body_file = resolve_robot_file("spider")
+    body, brain = load_body(body_file), load_brain(brain_file_for(body_file))
+    runner = TrialRunner()
+    fast = runner.run(body, brain, target, duration)
+    runner.close()
+    assert fast.ok
+    # Odom comes every control tick (0.125 s), path samples every 0.2 s: compare at every
+    # time on both grids (whole seconds), exactly.
+    compared = 0
+    for t, x, y, heading in fast.path:
+        key = round(float(t), 6)
+        if abs(key - round(key)) < 1e-9:
+            assert key in odom, f"no odom at t = {key}"
+            assert odom[key] == (x, y, heading), f"live and fast trials differ at t = {key}"
+            compared += 1
+    assert compared == int(duration) + 1
+    assert np.hypot(*fast.path[-1, 1:3]) > 0.0
+
+
+def test_controller_node_holds_neutral_on_stale_pose_and_resumes(ros_domain):
+    with nodes(ros_domain, ("tol_controller", "controller_node", "--ros-args",
+                            "-p", "input_timeout:=0.5")) as (ctl,), client(ros_domain) as c:
+        commands: list[JointState] = []
+        c.node.create_subscription(JointState, "joint_commands", commands.append, RELIABLE)
+        pub = c.node.create_publisher(Odometry, "odom", RELIABLE)
+        target_pub = c.node.create_publisher(PointStamped, "target", RELIABLE)
+        c.spin_until(lambda: len(commands) >= 4, 60.0, f"commands ({ctl.output()[-300:]})")
+        assert all(q == 0.0 for q in commands[-1].position), "moves without a pose"
+
+        target: list[PointStamped] = []
+
+        def feed(seconds: float) -> None:
+            """Stream poses (and the target, if any) at 20 Hz for about ``seconds``."""
+            end = len(commands) + int(seconds * 8)
+            while len(commands) < end:
+                msg = Odometry()
+                msg.header.stamp = c.node.get_clock().now().to_msg()
+                msg.pose.pose.orientation.w = 1.0
+                pub.publish(msg)
+                for t in target:
+                    target_pub.publish(t)
+                c.spin_for(0.05)
+
+        feed(1.5)
+        assert any(abs(q) > 1e-3 for q in commands[-1].position), "does not resume on input"
+        moving = len(commands)
+        c.spin_for(1.5)  # no pose for 1.5 s > input_timeout
+        assert all(q == 0.0 for q in commands[-1].position), "keeps moving on a stale pose"
+        assert len(commands) > moving
+        # A target from the topic replaces the parameter; a NaN target holds neutral.
+        bad = PointStamped()
+        bad.point.x = float("nan")
+        target.append(bad)
+        feed(1.0)
+        assert all(q == 0.0 for q in commands[-1].position), "moves toward a NaN target"
+        good = PointStamped()
+        good.point.y = 10.0
+        target[:] = [good]
+        feed(1.0)
+        assert any(abs(q) > 1e-3 for q in commands[-1].position)
+        log = ctl.output()
+        assert "pose input is stale" in log and "target input is not finite" in log
+        assert ctl.alive()

@@ -1,0 +1,83 @@
+"""The sim node's run_trials service, called from another process (this test)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Point
+from rosproc import client, nodes
+from tol_msgs.msg import Module, TrialResult
+from tol_msgs.srv import RunTrials
+
+from tol_controller.body import load_body, resolve_robot_file
+from tol_controller.messages import body_to_msg, brain_to_msg
+from tol_sim.trial import TrialRunner
+
+pytestmark = pytest.mark.ros
+
+
+def request(body, brains, targets, duration=2.0, rid="test") -> RunTrials.Request:
+    req = RunTrials.Request()
+    req.request.id = rid
+    req.request.body = body_to_msg(body)
+    req.request.brains = [brain_to_msg(b) for b in brains]
+    req.request.targets = [Point(x=float(x), y=float(y)) for x, y in targets]
+    req.request.duration = duration
+    return req
+
+
+def test_service_runs_a_batch_like_the_in_process_trial_and_survives_bad_requests(ros_domain):
+    from conftest import random_brain
+
+    body = load_body(resolve_robot_file("spider"))
+    brains = [random_brain(body, seed) for seed in (1, 2)]
+    targets = [(10.0, 0.0), (-5.0, 8.66)]
+    with nodes(ros_domain, ("tol_sim", "sim_node", "--ros-args", "-r", "__ns:=/worker7",
+                            "-p", "live:=false")) as (sim,), client(ros_domain) as c:
+        cli = c.node.create_client(RunTrials, "/worker7/run_trials")
+        resp = c.call(cli, request(body, brains, targets))
+        assert resp.ok, resp.error
+        assert len(resp.results) == 4
+        runner = TrialRunner()
+        for k, r in enumerate(resp.results):
+            brain_index, target = divmod(k, len(targets))
+            assert r.brain_index == brain_index
+            assert (r.target.x, r.target.y) == targets[target]
+            assert r.status == TrialResult.STATUS_OK
+            assert r.worker == "/worker7/sim_node"
+            assert r.sample_period == pytest.approx(0.2)
+            path = np.array([(s.t, s.x, s.y, s.heading) for s in r.path])
+            assert path.shape == (11, 4) and path[0, 0] == 0.0
+            local = runner.run(body, brains[brain_index], targets[target], 2.0)
+            assert np.array_equal(path, local.path), "service and in-process trials differ"
+            assert r.path_length == pytest.approx(local.path_length)
+        runner.close()
+
+        # Malformed requests are refused with a reason; the node keeps serving.
+        bad_type = request(body, brains[:1], targets[:1])
+        bad_type.request.body.modules[1].type = "wheel"
+        bad_parent = request(body, brains[:1], targets[:1])
+        bad_parent.request.body.modules[2].parent = 7
+        no_core = request(body, brains[:1], targets[:1])
+        no_core.request.body.modules = [Module(parent=-1, type="brick")]
+        wrong_brain = request(body, brains[:1], targets[:1])
+        wrong_brain.request.brains[0].joints = ["joint_front", "joint_back"]
+        nan_brain = request(body, brains[:1], targets[:1])
+        nan_brain.request.brains[0].internal[0] = float("nan")
+        no_targets = request(body, brains[:1], [])
+        bad_duration = request(body, brains[:1], targets[:1], duration=-1.0)
+        nan_target = request(body, brains[:1], [(float("nan"), 0.0)])
+        for req, words in [(bad_type, "wheel"), (bad_parent, "modules[2].parent"),
+                           (no_core, "core"), (wrong_brain, "brains[0]"),
+                           (nan_brain, "finite"), (no_targets, "no targets"),
+                           (bad_duration, "duration")]:
+            resp = c.call(cli, req)
+            assert not resp.ok and words in resp.error, (words, resp.error)
+            assert list(resp.results) == []
+        resp = c.call(cli, nan_target)
+        assert resp.ok and resp.results[0].status == TrialResult.STATUS_INVALID
+        assert "not finite" in resp.results[0].error
+
+        resp = c.call(cli, request(body, brains[:1], targets[:1]))
+        assert resp.ok and len(resp.results) == 1
+        assert sim.alive(), sim.output()

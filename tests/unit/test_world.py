@@ -1,0 +1,267 @@
+"""Unit tests for the PyBullet world (tol_sim.world): placement, determinism, servos, health.
+
+Physics runs at the default 240 Hz, so 1 s is 240 steps and a 0.125 s control period 30.
+"""
+
+import math
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from tol_controller.body import load_body, robots_dir
+from tol_controller.controller import JOINT_LIMIT
+from tol_sim.world import CORE_SIZE, PhysicsSettings, World, layout
+
+ROBOTS = ("spider", "snake", "gecko")
+BODIES = {name: load_body(robots_dir() / f"{name}.json") for name in ROBOTS}
+SPIDER = BODIES["spider"]
+SECOND = 240  # physics steps per simulated second at the default rate
+# The core is 0.045 m tall and, for all three examples, the lowest module: bricks are
+# 0.0355 m tall, hinge parts at most 0.03575 m (centred on the core's mid-plane), so the core's
+# centre rests at z = 0.045 / 2.
+REST_HEIGHT = 0.045 / 2
+
+
+@pytest.fixture
+def worlds():
+    """Factory for Worlds that are all closed after the test (each owns a PyBullet client)."""
+    made = []
+
+    def make(body=SPIDER, settings=None, **kwargs):
+        w = World(body, settings, **kwargs)
+        made.append(w)
+        return w
+
+    yield make
+    for w in made:
+        w.close()
+
+
+def replay(world, targets, steps_per_tick: int = 30):
+    """Reset, then apply each row of joint targets for one control period; poses after each."""
+    world.reset()
+    poses = []
+    for q in targets:
+        world.set_joint_targets(q)
+        world.step(steps_per_tick)
+        poses.append(world.pose2d())
+    return poses
+
+
+def random_targets(body, seed: int, ticks: int = 40) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-JOINT_LIMIT, JOINT_LIMIT, (ticks, len(body.joints)))
+
+
+# -- placement ----------------------------------------------------------------------------
+
+
+def test_core_height_is_half_the_core():
+    assert CORE_SIZE[2] / 2 == REST_HEIGHT
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_robot_starts_at_the_origin_resting_on_the_plane(worlds, robot):
+    body = BODIES[robot]
+    # The lowest point of the layout is the core's bottom face, 0.0225 m below its centre.
+    links, _ = layout(body)
+    lowest = min(b.pos[2] - float(np.abs(b.rot[2]) @ b.half) for link in links
+                 for b in link.boxes)
+    assert lowest == pytest.approx(-REST_HEIGHT, abs=1e-12)
+    world = worlds(body)
+    pos, orn = world.core_pose()
+    np.testing.assert_allclose(pos, [0.0, 0.0, REST_HEIGHT], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(orn, [0.0, 0.0, 0.0, 1.0], rtol=0, atol=1e-12)
+    x, y, heading = world.pose2d()
+    assert (x, y, heading) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert world.time == 0.0 and world.steps == 0
+    assert world.health() == ""
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_neutral_robot_stays_put_for_one_second(worlds, robot):
+    world = worlds(BODIES[robot])
+    start, _ = world.core_pose()
+    world.step(SECOND)
+    assert world.time == pytest.approx(1.0)
+    pos, _ = world.core_pose()
+    assert np.linalg.norm(pos - start) < 0.003  # a few millimetres of settling at most
+    assert abs(world.pose2d()[2]) < 0.01
+    q, _, _ = world.joint_states()
+    assert np.all(np.abs(q) < 0.01)             # the servos hold 0 rad
+    assert world.health() == ""
+
+
+# -- determinism --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_two_worlds_replay_bit_identical_paths(worlds, robot):
+    body = BODIES[robot]
+    targets = random_targets(body, seed=7)
+    a, b = worlds(body), worlds(body)
+    a.reset()
+    b.reset()
+    pa, pb_ = [], []
+    # Interleaved stepping: two clients in one process do not disturb each other.
+    for q in targets:
+        for world, poses in ((a, pa), (b, pb_)):
+            world.set_joint_targets(q)
+            world.step(30)
+            poses.append(world.pose2d())
+    assert pa == pb_
+    assert pa[-1] != pa[0]  # the robot did move: the comparison is not vacuous
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_reset_replays_a_bit_identical_path(worlds, robot):
+    body = BODIES[robot]
+    world = worlds(body)
+    first = replay(world, random_targets(body, seed=8))
+    replay(world, random_targets(body, seed=9))  # something else in between
+    second = replay(world, random_targets(body, seed=8))
+    third = replay(world, random_targets(body, seed=8))
+    assert first == second == third
+    assert first == replay(worlds(body), random_targets(body, seed=8))
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_pose2d_is_the_core_centre_and_its_heading(worlds, robot):
+    body = BODIES[robot]
+    world = worlds(body)
+    replay(world, random_targets(body, seed=3))
+    pos, orn = world.core_pose()
+    x, y, heading = world.pose2d()
+    assert (x, y) == pytest.approx((pos[0], pos[1]), abs=1e-12)
+    # Heading = yaw of the core's forward axis: the first column of its rotation matrix.
+    forward = np.array(pb.getMatrixFromQuaternion(orn.tolist())).reshape(3, 3)[:, 0]
+    assert heading == pytest.approx(math.atan2(forward[1], forward[0]), abs=1e-9)
+
+
+# -- servos -------------------------------------------------------------------------------
+
+
+def test_a_hinge_follows_its_position_target(worlds):
+    world = worlds()
+    world.set_joint_targets(np.full(4, 0.5))
+    world.step(SECOND)
+    q, _, _ = world.joint_states()
+    np.testing.assert_allclose(q, 0.5, atol=0.02)
+
+
+@pytest.mark.parametrize("target", [3.0, -3.0])
+def test_a_target_beyond_the_joint_limit_is_clamped_to_it(worlds, target):
+    # 45 degrees = 0.785 rad, whatever the request.
+    world = worlds()
+    world.set_joint_targets(np.full(4, target))
+    world.step(SECOND)
+    q, _, _ = world.joint_states()
+    np.testing.assert_allclose(q, math.copysign(JOINT_LIMIT, target), atol=0.02)
+    assert np.all(np.abs(q) <= JOINT_LIMIT + 0.005)
+
+
+def test_a_configured_joint_limit_clamps_the_targets(worlds):
+    world = worlds(settings=PhysicsSettings(joint_limit=0.3))
+    world.set_joint_targets(np.full(4, 3.0))
+    world.step(SECOND)
+    q, _, _ = world.joint_states()
+    np.testing.assert_allclose(q, 0.3, atol=0.02)
+
+
+def test_a_nan_target_holds_the_joint_at_zero(worlds):
+    world = worlds()
+    world.set_joint_targets([float("nan"), 0.5, float("nan"), 0.5])
+    world.step(SECOND)
+    q, _, _ = world.joint_states()
+    np.testing.assert_allclose(q, [0.0, 0.5, 0.0, 0.5], atol=0.02)
+    assert world.health() == ""
+
+
+# -- blow-up detection ---------------------------------------------------------------------
+
+
+def test_a_tiny_max_speed_is_reported_by_health_not_raised(worlds):
+    world = worlds(settings=PhysicsSettings(max_speed=1e-6))
+    assert world.health() == ""  # at rest before the first step
+    world.step(1)                # settling on the plane is faster than 1 um/s
+    problem = world.health()
+    assert problem.startswith("physics blew up")
+    assert "max_speed" in problem
+
+
+def test_a_huge_gravity_is_reported_by_health_not_raised(worlds):
+    # 1e6 m/s^2 drives the robot into the ground at tens of m/s in the first step.
+    world = worlds(settings=PhysicsSettings(gravity=1e6))
+    world.step(1)
+    assert world.health().startswith("physics blew up")
+
+
+# -- settings -----------------------------------------------------------------------------
+
+
+def test_default_physics_settings():
+    s = PhysicsSettings()
+    assert s.physics_rate == 240.0 and s.dt == 1 / 240
+    assert s.joint_limit == JOINT_LIMIT
+
+
+NAN = float("nan")
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("physics_rate", 0), ("physics_rate", -240.0), ("physics_rate", NAN),
+    ("physics_rate", float("inf")), ("max_effort", 0.0), ("max_velocity", -1.0),
+    ("joint_limit", 0.0), ("max_speed", NAN), ("max_height", -1.0),
+    ("servo_position_gain", 0.0), ("servo_velocity_gain", NAN),
+    ("friction", -0.1), ("friction", NAN), ("gravity", -9.81), ("gravity", float("inf")),
+    ("solver_iterations", 0), ("solver_iterations", 2.5),
+])
+def test_physics_settings_reject_bad_values_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        PhysicsSettings(**{field: value})
+
+
+@pytest.mark.parametrize(("period", "steps"), [(0.125, 30), (0.2, 48), (1 / 240, 1), (1.0, 240)])
+def test_steps_per_counts_whole_physics_steps(period, steps):
+    # 240 Hz: 0.125 s * 240 = 30, 0.2 s * 240 = 48.
+    assert PhysicsSettings().steps_per(period, "the control period") == steps
+
+
+@pytest.mark.parametrize("period", [0.13, 0.001, 0.0, 1 / 7])
+def test_steps_per_refuses_a_period_that_is_not_a_whole_number_of_steps(period):
+    # 0.13 * 240 = 31.2; 0.001 * 240 = 0.24 (less than one step); 240 / 7 = 34.29.
+    with pytest.raises(ValueError, match=r"the control period .* not a whole number"):
+        PhysicsSettings().steps_per(period, "the control period")
+
+
+def test_steps_per_depends_on_the_physics_rate():
+    # 0.125 s at 100 Hz is 12.5 steps.
+    with pytest.raises(ValueError, match="100 Hz"):
+        PhysicsSettings(physics_rate=100).steps_per(0.125, "the control period")
+
+
+# -- structure ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_one_pybullet_link_per_hinge(worlds, robot):
+    body = BODIES[robot]
+    n = len(body.joints)
+    links, joint_links = layout(body)
+    assert len(links) == n + 1          # the core's rigid group + one per hinge
+    assert len(joint_links) == n
+    world = worlds(body)
+    client = world._client              # the World's own PyBullet client (no public handle)
+    assert pb.getNumJoints(world.robot, physicsClientId=client) == n
+    for j in world.joint_indices:
+        assert pb.getJointInfo(world.robot, j, physicsClientId=client)[2] == pb.JOINT_REVOLUTE
+    q, v, e = world.joint_states()
+    assert q.shape == v.shape == e.shape == (n,)
+
+
+def test_render_returns_an_rgb_image(worlds):
+    image = worlds(visuals=True).render(width=64, height=48)
+    assert image.shape == (48, 64, 3)
+    assert image.dtype == np.uint8
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 1  # not a blank frame
