@@ -78,16 +78,13 @@ def test_lockstep_live_run_reproduces_the_fast_trial_exactly(ros_domain):
     fast = runner.run(body, brain, target, duration)
     runner.close()
     assert fast.ok
-    # Odom comes every control tick (0.125 s), path samples every 0.2 s: compare at every
-    # time on both grids (whole seconds), exactly.
-    compared = 0
+    # In lockstep, odom comes at every control tick and every path sample: compare every
+    # sample of the fast trial's path, exactly.
     for t, x, y, heading in fast.path:
         key = round(float(t), 6)
-        if abs(key - round(key)) < 1e-9:
-            assert key in odom, f"no odom at t = {key}"
-            assert odom[key] == (x, y, heading), f"live and fast trials differ at t = {key}"
-            compared += 1
-    assert compared == int(duration) + 1
+        assert key in odom, f"no odom at t = {key}"
+        assert odom[key] == (x, y, heading), f"live and fast trials differ at t = {key}"
+    assert len(fast.path) == round(duration / 0.2) + 1
     assert np.hypot(*fast.path[-1, 1:3]) > 0.0
 
 

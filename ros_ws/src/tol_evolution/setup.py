@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'evaluate = tol_evolution.evaluate:main',
+            'demo = tol_evolution.demo:main',
         ],
     },
 )

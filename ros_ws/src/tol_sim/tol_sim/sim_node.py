@@ -10,9 +10,10 @@ frame ``odom``, child ``base_link``) and ``/clock``; subscribes ``joint_commands
 (tol_msgs/srv/RunTrials) runs a batch of fast in-process trials with the tol_controller
 controller and returns each path sampled every 0.2 s.
 
-With ``lockstep`` the simulation publishes the state of control tick k and steps on only after
-the joint command stamped with tick k's time has arrived: a live run then replays the fast
-trial exactly. The physics lives in tol_sim.world / tol_sim.trial; this file is wiring.
+With ``lockstep`` the simulation publishes its state at every control tick and every 0.2 s
+path sample, and at control tick k steps on only after the joint command stamped with tick k's
+time has arrived: a live run then replays the fast trial exactly. The physics lives in
+tol_sim.world / tol_sim.trial; this file is wiring.
 """
 
 from __future__ import annotations
@@ -24,8 +25,7 @@ import time
 import numpy as np
 import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -37,7 +37,13 @@ from tol_controller.body import BodyError, load_body, resolve_robot_file
 from tol_controller.brain import BrainError
 from tol_controller.controller import ControllerSettings
 from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
-from tol_sim.trial import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialRunner
+from tol_sim.trial import (
+    SAMPLE_PERIOD,
+    STATUS_INVALID,
+    STATUS_OK,
+    STATUS_UNSTABLE,
+    TrialRunner,
+)
 from tol_sim.world import PhysicsSettings, World
 
 _STATUS = {STATUS_OK: TrialResult.STATUS_OK, STATUS_UNSTABLE: TrialResult.STATUS_UNSTABLE,
@@ -68,16 +74,19 @@ class SimNode(Node):
             raise ValueError(f"real_time_factor must be >= 0 (0 = as fast as possible), got "
                              f"{self.real_time_factor}")
         self.physics, self.control = physics, control
-        # In lockstep the state goes out once per control tick, else at publish_rate.
-        period = control.dt if self.lockstep else 1.0 / publish_rate
-        self.steps_per_publish = physics.steps_per(period, "the publish period")
         self.steps_per_control = physics.steps_per(control.dt, "the control period")
+        if self.lockstep:
+            # State goes out at every control tick and every 0.2 s path sample, so a live run
+            # yields the fast trial's path samples too; commands are awaited at control ticks.
+            self.steps_per_publish = math.gcd(
+                self.steps_per_control, physics.steps_per(SAMPLE_PERIOD, "the sample period"))
+        else:
+            self.steps_per_publish = physics.steps_per(1.0 / publish_rate, "the publish period")
         self.runner = TrialRunner(physics, control)
         self._trial_lock = threading.Lock()
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.srv = self.create_service(RunTrials, "run_trials", self.on_run_trials,
-                                       callback_group=MutuallyExclusiveCallbackGroup())
+        self.srv = self.create_service(RunTrials, "run_trials", self.on_run_trials)
         self._stop = threading.Event()
         self.thread: threading.Thread | None = None
         if not self.live:
@@ -97,8 +106,7 @@ class SimNode(Node):
         self.pub_joints = self.create_publisher(JointState, "joint_states", reliable)
         self.pub_odom = self.create_publisher(Odometry, "odom", reliable)
         self.pub_clock = self.create_publisher(Clock, "/clock", reliable)
-        self.create_subscription(JointState, "joint_commands", self.on_command, reliable,
-                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_subscription(JointState, "joint_commands", self.on_command, reliable)
         self.get_logger().info(
             f"robot {self.body.name!r} ({path}): {len(self.body.modules)} modules, joints "
             f"{', '.join(self.names) or 'none'}; physics {physics.physics_rate:g} Hz, "
@@ -183,7 +191,8 @@ class SimNode(Node):
         try:
             while not self._stop.is_set() and rclpy.ok():
                 self._publish_state()
-                if self.lockstep and not self._wait_for_command(w.time):
+                if (self.lockstep and w.steps % self.steps_per_control == 0
+                        and not self._wait_for_command(w.time)):
                     return
                 with self._cmd_lock:
                     w.set_joint_targets(self.targets)
@@ -258,7 +267,11 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = SimNode()
-        executor = MultiThreadedExecutor(num_threads=3)
+        # One executor thread for the service and the command subscription; the live
+        # simulation runs in its own thread. (This rclpy's MultiThreadedExecutor adds 50-200 ms
+        # latency spikes to lockstep ticks; single-threaded, a tick takes ~5 ms.) A trial batch
+        # therefore pauses the intake of joint_commands of a live simulation until it is done.
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -72,10 +72,10 @@ class TrialRunner:
         self._world: World | None = None
 
     def world_for(self, body: Body) -> World:
-        if self._world is None or self._world.body is not body:
-            if self._world is not None:
-                self._world.close()
+        if self._world is None:
             self._world = World(body, self.physics)
+        elif self._world.body is not body and self._world.body != body:
+            self._world.load(body)
         return self._world
 
     def run(self, body: Body, brain: Brain, target: tuple[float, float],

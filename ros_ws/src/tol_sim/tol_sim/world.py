@@ -187,14 +187,19 @@ class World:
 
     def __init__(self, body: Body, settings: PhysicsSettings | None = None,
                  gui: bool = False, visuals: bool = False) -> None:
-        self.body = body
         self.settings = settings or PhysicsSettings()
         self._visuals = visuals or gui
         self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self._client < 0:
             raise RuntimeError("cannot start a PyBullet client")
-        self._links, self._joint_links = layout(body)
         self.robot = -1
+        self.load(body)
+
+    def load(self, body: Body) -> None:
+        """Put another robot in this world (keeps the PyBullet client: cheaper than a new
+        World)."""
+        self.body = body
+        self._links, self._joint_links = layout(body)
         self.reset()
 
     # -- construction -------------------------------------------------------------------

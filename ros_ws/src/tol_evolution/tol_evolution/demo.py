@@ -1,0 +1,149 @@
+"""`demo`: a robot walks toward a target over ROS 2, then its trial is scored.
+
+    ros2 run tol_evolution demo                       # spider, target 10 m at 0 deg, 50 s
+    ros2 run tol_evolution demo --robot gecko --target-direction 120 --real-time
+
+Starts ``sim_node`` (lockstep) and ``controller_node`` (one command per control tick) as two
+processes talking over DDS in the current ROS domain, prints the robot's progress as it walks,
+then scores the recorded path with the paper's fitness and checks it against the fast
+in-process trial of the same body, brain and target (they must be identical).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import rclpy
+from ament_index_python.packages import get_package_prefix
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from tol_controller.body import brain_file_for, load_body, resolve_robot_file
+from tol_controller.brain import load_brain
+from tol_controller.messages import stamp_seconds
+from tol_controller.steering import yaw_from_quaternion
+from tol_evolution.fitness import score_path, target_point
+from tol_sim.trial import SAMPLE_PERIOD, TrialRunner
+
+
+def executable(pkg: str, exe: str) -> str:
+    """Resolve an executable through the ament index, as `ros2 run` does."""
+    return os.path.join(get_package_prefix(pkg), "lib", pkg, exe)
+
+
+def start(pkg: str, exe: str, *params: str) -> subprocess.Popen:
+    args = [executable(pkg, exe), "--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
+    ap.add_argument("--robot", default="spider", help="example name or robot file")
+    ap.add_argument("--brain", default=None, help="brain file (default: the paired one)")
+    ap.add_argument("--target-direction", type=float, default=0.0, metavar="DEG")
+    ap.add_argument("--distance", type=float, default=10.0, help="target distance, m")
+    ap.add_argument("--duration", type=float, default=50.0, help="simulated seconds")
+    ap.add_argument("--real-time", action="store_true",
+                    help="walk at wall-clock pace (default: as fast as possible)")
+    ap.add_argument("--every", type=float, default=5.0, help="print progress every S seconds")
+    args = ap.parse_args(argv)
+
+    body_file = resolve_robot_file(args.robot)
+    brain_file = args.brain or str(brain_file_for(body_file))
+    body, brain = load_body(body_file), load_brain(brain_file)
+    brain.check_fits(body)
+    tx, ty = target_point(math.radians(args.target_direction), args.distance)
+    print(f"robot {body.name} ({len(body.modules)} modules, {len(body.joints)} joints), brain "
+          f"{brain_file}\ntarget ({tx:.2f}, {ty:.2f}) m at {args.target_direction:g} deg; "
+          f"{args.duration:g} s over ROS 2 (domain {os.environ.get('ROS_DOMAIN_ID', '0')})",
+          flush=True)
+
+    sim = start("tol_sim", "sim_node", f"robot:={body_file}", "lockstep:=true",
+                f"real_time_factor:={1.0 if args.real_time else 0.0}")
+    ctl = None
+    rclpy.init()
+    node = rclpy.create_node("demo_watcher")
+    samples: dict[int, tuple[float, float, float]] = {}
+    shown = [-math.inf]
+
+    def on_odom(msg: Odometry) -> None:
+        t = stamp_seconds(msg.header.stamp)
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        k = round(t / SAMPLE_PERIOD)
+        if abs(k * SAMPLE_PERIOD - t) < 1e-6 and t <= args.duration + 1e-9:
+            samples[k] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        if t >= shown[0] + args.every - 1e-9 and t <= args.duration + 1e-9:
+            shown[0] = t
+            print(f"  t = {t:5.1f} s   x = {p.x:+.3f} m   y = {p.y:+.3f} m   distance to "
+                  f"target {math.hypot(tx - p.x, ty - p.y):.3f} m", flush=True)
+
+    node.create_subscription(Odometry, "odom", on_odom,
+                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    last = round(args.duration / SAMPLE_PERIOD)
+    started = time.monotonic()
+    try:
+        # In lockstep the simulation waits at t = 0 (re-sending its state) until a controller
+        # answers: start the controller once this watcher hears the simulation, so no sample
+        # is missed.
+        while 0 not in samples:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if sim.poll() is not None:
+                sys.exit(f"demo: sim_node exited: {sim.stderr.read()[-2000:]}")
+            if time.monotonic() - started > 60:
+                sys.exit("demo: no odom from sim_node within 60 s")
+        ctl = start("tol_controller", "controller_node", f"robot:={body_file}",
+                    f"brain:={brain_file}", "trigger:=pose", f"target:=[{tx}, {ty}]")
+        while last not in samples:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            for proc, name in ((sim, "sim_node"), (ctl, "controller_node")):
+                if proc.poll() is not None:
+                    sys.exit(f"demo: {name} exited: {proc.stderr.read()[-2000:]}")
+            if time.monotonic() - started > 120 + (args.duration if args.real_time else 0):
+                sys.exit("demo: the live loop did not finish in time")
+    finally:
+        if ctl is not None:
+            stop(ctl)
+        stop(sim)
+        node.destroy_node()
+        rclpy.shutdown()
+
+    path = [(k * SAMPLE_PERIOD, *samples[k]) for k in range(last + 1) if k in samples]
+    score = score_path([(x, y) for _, x, y, _ in path], math.radians(args.target_direction))
+    runner = TrialRunner()
+    fast = runner.run(body, brain, (tx, ty), args.duration)
+    runner.close()
+    # Poses must agree bit for bit (times agree to rounding: k * 0.2 vs steps / rate).
+    same = len(fast.path) == len(path) and all(
+        tuple(map(float, a[1:])) == b[1:] for a, b in zip(fast.path, path))
+    print(f"\ntrial ({len(path)} samples every {SAMPLE_PERIOD:g} s): end ({path[-1][1]:+.3f}, "
+          f"{path[-1][2]:+.3f}) m")
+    print(f"  beta (progress toward the target) {score.beta:+.3f} m, alpha (off the line) "
+          f"{score.alpha:.3f} m, theta {math.degrees(score.theta):.1f} deg, path length "
+          f"{score.path_length:.3f} m")
+    print(f"  fitness (equation 8) {score.fitness:.4f}")
+    print(f"  fast in-process trial of the same robot: {fast.wall_time:.3f} s wall, path "
+          f"{'identical' if same else 'DIFFERENT'} to the live run over ROS")
+    if not same:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()
