@@ -81,3 +81,26 @@ def test_service_runs_a_batch_like_the_in_process_trial_and_survives_bad_request
         resp = c.call(cli, request(body, brains[:1], targets[:1]))
         assert resp.ok and len(resp.results) == 1
         assert sim.alive(), sim.output()
+
+
+def test_two_workers_in_namespaces_serve_side_by_side(ros_domain):
+    from conftest import random_brain
+
+    body = load_body(resolve_robot_file("gecko"))
+    brain = random_brain(body, 3)
+    with nodes(ros_domain,
+               *[("tol_sim", "sim_node", "--ros-args", "-r", f"__ns:=/w{k}", "-p", "live:=false")
+                 for k in (1, 2)]) as workers, client(ros_domain) as c:
+        clients = [c.node.create_client(RunTrials, f"/w{k}/run_trials") for k in (1, 2)]
+        for cli in clients:
+            c.spin_until(cli.service_is_ready, 30.0, cli.srv_name)
+        # Both requests in flight at once, one per worker.
+        futures = [cli.call_async(request(body, [brain], [(0.0, 10.0)], rid=f"r{k}"))
+                   for k, cli in enumerate(clients)]
+        c.spin_until(lambda: all(f.done() for f in futures), 60.0, "both workers")
+        results = [f.result() for f in futures]
+        assert all(r.ok for r in results)
+        assert [r.results[0].worker for r in results] == ["/w1/sim_node", "/w2/sim_node"]
+        paths = [[(s.x, s.y) for s in r.results[0].path] for r in results]
+        assert paths[0] == paths[1], "two workers disagree on the same trial"
+        assert all(w.alive() for w in workers)
