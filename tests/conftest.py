@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcntl
 import random
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -37,13 +38,14 @@ def random_brain(body: Body, seed: int = 0, scale: float = 1.0) -> Brain:
 _LOCKS = Path(tempfile.gettempdir()) / "tol-ros-domains"
 
 
-@pytest.fixture
-def ros_domain():
+@contextmanager
+def domain_lock():
+    """Claim a free ROS domain id for as long as the block runs."""
     _LOCKS.mkdir(exist_ok=True)
     start = random.SystemRandom().randrange(200)
     for k in range(200):
         domain = 1 + (start + k) % 200
-        handle = open(_LOCKS / f"{domain}.lock", "w")  # noqa: SIM115 - held for the test
+        handle = open(_LOCKS / f"{domain}.lock", "w")  # noqa: SIM115 - held for the block
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -56,3 +58,9 @@ def ros_domain():
             handle.close()
         return
     raise RuntimeError("no free ROS domain id in 1..200")
+
+
+@pytest.fixture
+def ros_domain():
+    with domain_lock() as domain:
+        yield domain

@@ -55,10 +55,8 @@ def test_lockstep_live_run_reproduces_the_fast_trial_exactly(ros_domain):
     duration = 6.0
     with nodes(ros_domain,
                ("tol_sim", "sim_node", "--ros-args", "-p", "robot:=spider",
-                "-p", "lockstep:=true", "-p", "real_time_factor:=0.0"),
-               ("tol_controller", "controller_node", "--ros-args", "-p", "robot:=spider",
-                "-p", "trigger:=pose", "-p", f"target:=[{target[0]}, {target[1]}]")
-               ) as (sim, ctl), client(ros_domain) as c:
+                "-p", "lockstep:=true", "-p", "real_time_factor:=0.0")
+               ) as (sim,), client(ros_domain) as c:
         odom: dict[float, tuple[float, float, float]] = {}
 
         def take(m: Odometry) -> None:
@@ -68,9 +66,16 @@ def test_lockstep_live_run_reproduces_the_fast_trial_exactly(ros_domain):
                 yaw_from_quaternion(q.x, q.y, q.z, q.w))
 
         c.node.create_subscription(Odometry, "odom", take, RELIABLE)
-        c.spin_until(lambda: max(odom, default=0.0) >= duration, 120.0,
-                     f"lockstep odom up to {duration} s (sim: {sim.output()[-400:]}; "
-                     f"ctl: {ctl.output()[-400:]})")
+        # The simulation waits at t = 0 (re-sending its state) for a controller: start the
+        # controller once this client hears it, so no sample is missed.
+        c.spin_until(lambda: 0.0 in odom, 60.0, f"odom at t = 0 ({sim.output()[-400:]})")
+        with nodes(ros_domain,
+                   ("tol_controller", "controller_node", "--ros-args", "-p", "robot:=spider",
+                    "-p", "trigger:=pose", "-p", f"target:=[{target[0]}, {target[1]}]")
+                   ) as (ctl,):
+            c.spin_until(lambda: max(odom, default=0.0) >= duration, 120.0,
+                         f"lockstep odom up to {duration} s (sim: {sim.output()[-400:]}; "
+                         f"ctl: {ctl.output()[-400:]})")
 
     body_file = resolve_robot_file("spider")
     body, brain = load_body(body_file), load_brain(brain_file_for(body_file))

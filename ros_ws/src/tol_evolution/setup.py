@@ -7,6 +7,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    package_data={'tol_evolution': ['presets/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -24,6 +25,9 @@ setup(
         'console_scripts': [
             'evaluate = tol_evolution.evaluate:main',
             'demo = tol_evolution.demo:main',
+            'describe = tol_evolution.descriptors:main',
+            'experiment = tol_evolution.evolution_node:main',
+            'evolution_node = tol_evolution.evolution_node:node_main',
         ],
     },
 )

@@ -15,6 +15,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrialResult.msg"
   "msg/Individual.msg"
   "msg/GenerationSummary.msg"
+  "msg/TrialRecord.msg"
+  "msg/RunEvent.msg"
   "srv/RunTrials.srv"
   DEPENDENCIES builtin_interfaces geometry_msgs
 )

@@ -152,6 +152,14 @@ def child_orientation(parent: np.ndarray, face: str, rotation: int) -> np.ndarra
     return np.round(r, 12)
 
 
+def face_cell(cell: tuple[int, int, int], orientation: np.ndarray,
+              face: str) -> tuple[int, int, int]:
+    """Grid cell of a child on ``face`` of a module at ``cell`` with ``orientation`` (the
+    child's own rotation does not move it: it rolls about the axis pointing at it)."""
+    step = _grid_step((orientation @ _rot_z(FACE_YAW_DEG[face]))[:, 0])
+    return (cell[0] + step[0], cell[1] + step[1], cell[2] + step[2])
+
+
 def _tree_path(faces: tuple[str, ...], key: str | None = None) -> str:
     parts = []
     for f in faces:
@@ -224,9 +232,7 @@ def parse_body(data: Any, name: str = "") -> Body:
                 raise BodyError(_tree_path(faces, "rotation"),
                                 f"rotation must be one of 0, 90, 180, 270 degrees, got {rotation}")
             rot = child_orientation(parent_rot, face, rotation)
-            pcell = modules[parent].cell
-            step = _grid_step(rot[:, 0])
-            cell = (pcell[0] + step[0], pcell[1] + step[1], pcell[2] + step[2])
+            cell = face_cell(modules[parent].cell, parent_rot, face)
             depth = modules[parent].depth + 1
         if cell in occupied:
             other = occupied[cell] or "the core"

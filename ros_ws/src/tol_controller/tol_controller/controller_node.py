@@ -21,6 +21,7 @@ from __future__ import annotations
 import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -45,12 +46,13 @@ class ControllerNode(Node):
         brain_param = p("brain", "").value
         target = [float(v) for v in p("target", [10.0, 0.0]).value]
         settings = ControllerSettings(
-            control_rate=float(p("control_rate", ControllerSettings.control_rate).value),
+            control_rate=float(p("control_rate", float(ControllerSettings.control_rate)).value),
             integrator=str(p("integrator", ControllerSettings.integrator).value),
             steering_exponent=float(p("steering_exponent",
-                                      ControllerSettings.steering_exponent).value),
-            input_timeout=float(p("input_timeout", ControllerSettings.input_timeout).value),
-            target_timeout=float(p("target_timeout", ControllerSettings.target_timeout).value),
+                                      float(ControllerSettings.steering_exponent)).value),
+            input_timeout=float(p("input_timeout", float(ControllerSettings.input_timeout)).value),
+            target_timeout=float(p("target_timeout",
+                                   float(ControllerSettings.target_timeout)).value),
         )
         self.trigger = p("trigger", "timer").value
         pose_source = p("pose_source", "odom").value
@@ -156,7 +158,8 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (BodyError, BrainError, FileNotFoundError, ValueError) as exc:
+    except (BodyError, BrainError, FileNotFoundError, ValueError,
+            InvalidParameterTypeException) as exc:
         print(f"controller_node: {exc}", flush=True)
         raise SystemExit(2) from None
     finally:

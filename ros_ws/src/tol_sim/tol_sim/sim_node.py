@@ -25,6 +25,7 @@ import time
 import numpy as np
 import rclpy
 from nav_msgs.msg import Odometry
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -56,15 +57,15 @@ class SimNode(Node):
         p = self.declare_parameter
         self.robot_param = p("robot", "spider").value
         physics = PhysicsSettings(
-            physics_rate=float(p("physics_rate", PhysicsSettings.physics_rate).value),
+            physics_rate=float(p("physics_rate", float(PhysicsSettings.physics_rate)).value),
             solver_iterations=int(p("solver_iterations", PhysicsSettings.solver_iterations).value),
-            friction=float(p("friction", PhysicsSettings.friction).value),
+            friction=float(p("friction", float(PhysicsSettings.friction)).value),
         )
         control = ControllerSettings(
-            control_rate=float(p("control_rate", ControllerSettings.control_rate).value),
+            control_rate=float(p("control_rate", float(ControllerSettings.control_rate)).value),
             integrator=str(p("integrator", ControllerSettings.integrator).value),
             steering_exponent=float(p("steering_exponent",
-                                      ControllerSettings.steering_exponent).value),
+                                      float(ControllerSettings.steering_exponent)).value),
         )
         self.real_time_factor = float(p("real_time_factor", 1.0).value)
         self.lockstep = bool(p("lockstep", False).value)
@@ -276,7 +277,7 @@ def main(args: list[str] | None = None) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (BodyError, FileNotFoundError, ValueError) as exc:
+    except (BodyError, FileNotFoundError, ValueError, InvalidParameterTypeException) as exc:
         print(f"sim_node: {exc}", flush=True)
         raise SystemExit(2) from None
     finally:

@@ -1,0 +1,407 @@
+"""Experiment configuration: presets and YAML files, validated before any trial runs.
+
+A configuration is a preset (``paper``, ``quick``: the files in ``presets/``) or a YAML file.
+A file may be partial: ``base: paper`` (the default) or ``base: quick`` names the preset it
+starts from, and every key it sets replaces the base's value (mappings merge key by key, lists
+are replaced whole). Every error names the offending key path, e.g.
+``learning.population: must be an integer >= 3, got 2`` or
+``unknown key evoluton (did you mean evolution?)``.
+
+The run mode is a command-line choice, not part of the file: see ``MODES`` and
+``validate_mode``. ``config_to_dict`` gives the full resolved configuration as plain JSON data
+(it is recorded at the start of a run) and ``load_config`` accepts that dict back.
+
+The physics, controller and fitness sections are checked by the classes that use them
+(``tol_sim.world.PhysicsSettings``, ``tol_controller.controller.ControllerSettings``,
+``tol_evolution.fitness.FitnessParams``), so there is one definition of each setting. The
+simulator's classes are imported on first load, not with this module, because ``tol_sim.world``
+imports pybullet.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+import yaml
+
+from tol_controller.controller import ControllerSettings
+from tol_evolution.ea import EAParams, require_int, require_number, require_probability
+from tol_evolution.fitness import TARGET_DIRECTIONS_DEG, TARGET_DISTANCE, FitnessParams
+
+if TYPE_CHECKING:
+    from tol_sim.world import PhysicsSettings
+
+PRESETS_DIR = Path(__file__).parent / "presets"
+PRESETS: tuple[str, ...] = ("paper", "quick")
+MODES: tuple[str, ...] = ("evolution_only", "evolution_learning")
+FUTURE_MODES: tuple[str, ...] = ("lamarckian",)
+CHOOSE_RULES: tuple[str, ...] = ("highest", "lowest")
+
+# NEAT mutation parameters of the CPPN genomes: SPEC-NOTES, and cppn.NeatParams's defaults for
+# weight_sigma (the authors' MultiNEAT perturbation was uniform in +-0.2) and weight_replace.
+NEAT_PROBABILITIES: tuple[str, ...] = ("add_connection", "add_node", "weight_mutation",
+                                       "activation_mutation", "weight_replace")
+NEAT_DEFAULTS: Mapping[str, float | int] = MappingProxyType({
+    "add_connection": 0.08, "add_node": 0.01, "weight_mutation": 0.90,
+    "activation_mutation": 0.03, "weight_sigma": 0.2, "weight_replace": 0.1,
+    "max_weight": 8.0, "start_mutations": 10})
+
+
+class ConfigError(ValueError):
+    """A configuration key or value is wrong; the message names its key path."""
+
+
+@dataclass(frozen=True)
+class LearningParams:
+    """RevDEknn parameters (the paper's Table 1; SPEC-NOTES "Learning"); the fields and ranges
+    of revde.RevDEParams, which caps K at the brains assessed so far."""
+
+    population: int = 10       # X
+    scaling: float = 0.5       # F
+    crossover: float = 0.9     # CR, the uniform crossover probability p, in (0, 1]
+    neighbours: int = 3        # K of the KNN surrogate
+    iterations: int = 10       # g, iterations after the initial population
+    init_sigma: float = 1.0    # Gaussian perturbations of the inherited weights
+    lower: float = -1.0        # weight bounds
+    upper: float = 1.0
+
+    def __post_init__(self) -> None:
+        """Validate every field; the ValueError starts with the field's name."""
+        require_int("population", self.population, 3)      # one triplet at least
+        require_int("neighbours", self.neighbours, 1)
+        require_int("iterations", self.iterations, 0)
+        object.__setattr__(self, "scaling",
+                           require_number("scaling", self.scaling, 0, strict=True))
+        object.__setattr__(self, "crossover", require_probability("crossover", self.crossover))
+        if self.crossover == 0.0:
+            raise ValueError("crossover: must be in (0, 1] (0 would never use the mutant), "
+                             "got 0.0")
+        object.__setattr__(self, "init_sigma",
+                           require_number("init_sigma", self.init_sigma, 0, strict=True))
+        object.__setattr__(self, "lower", require_number("lower", self.lower))
+        object.__setattr__(self, "upper", require_number("upper", self.upper))
+        if not self.lower < self.upper:
+            raise ValueError(f"upper: must be > lower ({self.lower:g}), got {self.upper:g}")
+
+    @property
+    def assessments(self) -> int:
+        """Brains assessed per robot: the initial population plus X per iteration."""
+        return self.population * (1 + self.iterations)
+
+
+@dataclass(frozen=True)
+class TrialParams:
+    """One assessment: a trial of ``duration`` seconds toward each target direction."""
+
+    duration: float = 50.0
+    target_directions_deg: tuple[float, ...] = TARGET_DIRECTIONS_DEG
+    target_distance: float = TARGET_DISTANCE
+
+    def __post_init__(self) -> None:
+        """Validate every field; the ValueError starts with the field's name."""
+        object.__setattr__(self, "duration",
+                           require_number("duration", self.duration, 0, strict=True))
+        object.__setattr__(self, "target_distance", require_number(
+            "target_distance", self.target_distance, 0, strict=True))
+        directions = self.target_directions_deg
+        if not (isinstance(directions, (list, tuple)) and directions):
+            raise ValueError(f"target_directions_deg: must be a non-empty list of angles in "
+                             f"degrees, got {directions!r}")
+        object.__setattr__(self, "target_directions_deg", tuple(
+            require_number(f"target_directions_deg[{i}]", d) for i, d in enumerate(directions)))
+
+
+@dataclass(frozen=True)
+class GenomeParams:
+    """Body decoding and CPPN genome parameters (SPEC-NOTES "Body genotype")."""
+
+    max_modules: int = 10                      # including the core
+    choose: str = "highest"                    # which CPPN output score wins
+    weight_range: tuple[float, float] = (-1.0, 1.0)   # brain CPPN output -> CPG weight
+    neat: Mapping[str, float | int] = field(default_factory=lambda: NEAT_DEFAULTS)
+
+    def __post_init__(self) -> None:
+        """Validate every field; the ValueError starts with the field's name."""
+        require_int("max_modules", self.max_modules, 1)
+        if self.choose not in CHOOSE_RULES:
+            raise ValueError(f"choose: unknown value {self.choose!r} (expected "
+                             f"{' or '.join(CHOOSE_RULES)})")
+        bounds = self.weight_range
+        if not (isinstance(bounds, (list, tuple)) and len(bounds) == 2):
+            raise ValueError(f"weight_range: must be a list [low, high], got {bounds!r}")
+        low = require_number("weight_range[0]", bounds[0])
+        high = require_number("weight_range[1]", bounds[1])
+        if not low < high:
+            raise ValueError(f"weight_range: low must be < high, got {list(bounds)!r}")
+        object.__setattr__(self, "weight_range", (low, high))
+        object.__setattr__(self, "neat", MappingProxyType(_check_neat(self.neat)))
+
+
+def _check_neat(neat: Any) -> dict[str, float | int]:
+    if not isinstance(neat, Mapping):
+        raise ValueError(f"neat: must be a mapping, got {type(neat).__name__}")
+    _check_keys(neat, tuple(NEAT_DEFAULTS), "neat")
+    missing = [k for k in NEAT_DEFAULTS if k not in neat]
+    if missing:
+        raise ValueError(f"neat: missing {', '.join(missing)}")
+    out: dict[str, float | int] = {}
+    for key in NEAT_DEFAULTS:
+        path = f"neat.{key}"
+        if key in NEAT_PROBABILITIES:
+            out[key] = require_probability(path, neat[key])
+        elif key == "start_mutations":
+            out[key] = require_int(path, neat[key], 0)
+        else:
+            out[key] = require_number(path, neat[key], 0, strict=True)
+    return out
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A whole experiment's parameters; build it with ``load_config``.
+
+    ``physics``, ``controller`` and ``fitness`` hold every field of PhysicsSettings,
+    ControllerSettings and FitnessParams (resolved, read-only); the methods build them.
+    """
+
+    name: str
+    evolution: EAParams
+    learning: LearningParams
+    trial: TrialParams
+    physics: Mapping[str, Any]
+    controller: Mapping[str, Any]
+    fitness: Mapping[str, Any]
+    genome: GenomeParams
+
+    def physics_settings(self) -> PhysicsSettings:
+        """The simulator's PhysicsSettings (imports tol_sim, hence pybullet)."""
+        return _simulator()[0](**self.physics)
+
+    def controller_settings(self) -> ControllerSettings:
+        """The controller's settings, as every trial of this experiment uses them."""
+        return ControllerSettings(**self.controller)
+
+    def fitness_params(self) -> FitnessParams:
+        """The constants of equation 8 for this experiment."""
+        return FitnessParams(**self.fitness)
+
+    def trials_per_run(self, mode: str) -> int:
+        """Trials a whole run takes in ``mode``: robots x brains per robot x targets."""
+        brains = 1 if validate_mode(mode) == "evolution_only" else self.learning.assessments
+        return self.evolution.robots_per_run * brains * len(self.trial.target_directions_deg)
+
+
+def validate_mode(mode: str) -> str:
+    """Return ``mode`` if it is a run mode this project implements; else a ConfigError."""
+    if mode in MODES:
+        return mode
+    expected = " or ".join(MODES)
+    if mode in FUTURE_MODES:
+        raise ConfigError(f"mode {mode!r} is future work (the paper's Lamarckian write-back of "
+                          f"learned brains), not implemented yet; expected {expected}")
+    raise ConfigError(f"unknown mode {mode!r} (expected {expected}){_suggest(mode, MODES)}")
+
+
+def _simulator() -> tuple[type, type]:
+    """PhysicsSettings and the trial Schedule, imported when first needed (pybullet)."""
+    from tol_sim.trial import Schedule
+    from tol_sim.world import PhysicsSettings
+    return PhysicsSettings, Schedule
+
+
+def _suggest(word: Any, choices: tuple[str, ...] | list[str]) -> str:
+    close = difflib.get_close_matches(str(word), list(choices), n=1)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def _check_keys(raw: Mapping[str, Any], allowed: tuple[str, ...], path: str) -> None:
+    for key in raw:
+        if key not in allowed:
+            where = f"{path}.{key}" if path else str(key)
+            raise ValueError(f"unknown key {where}{_suggest(key, allowed)}")
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads 1e-10 as a number, as YAML 1.2 does (1.1 reads it as text)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        with open(path, encoding="utf-8") as handle:
+            data = yaml.load(handle, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: must be a mapping of sections, got {type(data).__name__}")
+    return data
+
+
+def _merge(base: Mapping[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
+    """``top`` over ``base``: mappings merge key by key, anything else is replaced."""
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _based(raw: Mapping[str, Any], seen: tuple[str, ...]) -> dict[str, Any]:
+    """``raw`` merged over its base preset (default paper; the paper preset is the root)."""
+    raw = dict(raw)
+    base = raw.pop("base", None if seen[-1:] == ("paper",) else "paper")
+    if base is None:
+        return raw
+    if base not in PRESETS:
+        raise ConfigError(f"base: unknown preset {base!r} (expected {' or '.join(PRESETS)})"
+                          f"{_suggest(base, PRESETS)}")
+    if base in seen:
+        raise ConfigError(f"base: preset {base!r} is its own base ({' -> '.join(seen)})")
+    return _merge(_based(_read_yaml(PRESETS_DIR / f"{base}.yaml"), (*seen, base)), raw)
+
+
+def _source_tree(source: str | os.PathLike | Mapping[str, Any]) -> dict[str, Any]:
+    if isinstance(source, Mapping):
+        return _based(source, ())
+    if isinstance(source, str) and source in PRESETS:
+        return _based(_read_yaml(PRESETS_DIR / f"{source}.yaml"), (source,))
+    path = Path(source)
+    if not path.is_file():
+        hint = _suggest(source, PRESETS) if isinstance(source, str) else ""
+        raise ConfigError(f"no preset or file {str(source)!r} (presets: {', '.join(PRESETS)})"
+                          f"{hint}")
+    raw = _read_yaml(path)
+    raw.setdefault("name", path.stem)
+    return _based(raw, ())
+
+
+_SECTIONS: tuple[str, ...] = ("name", "evolution", "learning", "trial", "physics", "controller",
+                              "fitness", "genome")
+
+
+def _mapping(tree: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    value = tree.get(key)
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{key}: must be a mapping, got {type(value).__name__}")
+    return value
+
+
+def _params(cls: type, raw: Mapping[str, Any], path: str) -> Any:
+    """Build one of this package's dataclasses; their errors start with the field name."""
+    unknown = "unknown key "
+    try:
+        _check_keys(raw, tuple(f.name for f in dataclasses.fields(cls)), "")
+        return cls(**raw)
+    except ValueError as exc:
+        message = str(exc)
+        if message.startswith(unknown):
+            raise ConfigError(f"{unknown}{path}.{message[len(unknown):]}") from None
+        raise ConfigError(f"{path}.{message}") from None
+
+
+def _settings(cls: type, raw: Mapping[str, Any], path: str) -> dict[str, Any]:
+    """Every field of a settings class, resolved; the class itself checks the values.
+
+    Types follow each field's annotation (an int field takes integers only, a float field any
+    number); a value the class refuses is blamed on its key by trying it alone.
+    """
+    types = {f.name: f.type if isinstance(f.type, str) else f.type.__name__
+             for f in dataclasses.fields(cls)}
+    try:
+        _check_keys(raw, tuple(types), path)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    values: dict[str, Any] = {}
+    for key, value in raw.items():
+        where = f"{path}.{key}"
+        try:
+            if types[key] == "bool" and not isinstance(value, bool):
+                raise ValueError(f"{where}: must be true or false, got {value!r}")
+            if types[key] == "int":
+                value = require_int(where, value)
+            elif types[key] == "float":
+                value = require_number(where, value)
+            elif types[key] == "str" and not isinstance(value, str):
+                raise ValueError(f"{where}: must be a string, got {value!r}")
+            cls(**{key: value})
+        except ValueError as exc:
+            message = str(exc)
+            raise ConfigError(message if message.startswith(where) else f"{where}: {message}"
+                              ) from None
+        values[key] = value
+    try:
+        return dataclasses.asdict(cls(**values))
+    except ValueError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def _build(tree: Mapping[str, Any]) -> ExperimentConfig:
+    try:
+        _check_keys(tree, _SECTIONS, "")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    name = tree.get("name")
+    if not (isinstance(name, str) and name.strip()):
+        raise ConfigError(f"name: must be a non-empty string, got {name!r}")
+    physics_class, schedule = _simulator()
+    physics = _settings(physics_class, _mapping(tree, "physics"), "physics")
+    controller = _settings(ControllerSettings, _mapping(tree, "controller"), "controller")
+    try:
+        schedule.of(physics_class(**physics), ControllerSettings(**controller))
+    except ValueError as exc:
+        raise ConfigError(f"physics.physics_rate, controller.control_rate: {exc}") from None
+    return ExperimentConfig(
+        name=name,
+        evolution=_params(EAParams, _mapping(tree, "evolution"), "evolution"),
+        learning=_params(LearningParams, _mapping(tree, "learning"), "learning"),
+        trial=_params(TrialParams, _mapping(tree, "trial"), "trial"),
+        physics=MappingProxyType(physics),
+        controller=MappingProxyType(controller),
+        fitness=MappingProxyType(_settings(FitnessParams, _mapping(tree, "fitness"), "fitness")),
+        genome=_params(GenomeParams, _mapping(tree, "genome"), "genome"),
+    )
+
+
+def load_config(source: str | os.PathLike | Mapping[str, Any],
+                overrides: Mapping[str, Any] | None = None) -> ExperimentConfig:
+    """Load and validate a preset name, a YAML file path or a mapping (e.g. config_to_dict).
+
+    ``overrides`` are nested mappings applied last (tests, command-line options). A file that
+    sets no ``name`` is named after its file. Raises ConfigError naming the key path.
+    """
+    tree = _source_tree(source)
+    if overrides:
+        tree = _merge(tree, overrides)
+    return _build(tree)
+
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, Mapping):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(item) for item in value]
+    return value
+
+
+def config_to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
+    """The full resolved configuration as plain JSON data; ``load_config`` accepts it back."""
+    return _plain(cfg)

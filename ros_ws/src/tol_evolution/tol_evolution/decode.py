@@ -1,0 +1,130 @@
+"""Genotype -> phenotype: a body CPPN grows a body, a brain CPPN gives its CPG weights.
+
+Body (paper, "Genotype of body"): the core sits at the origin; open faces are visited
+breadth-first (a FIFO of (placed module, face), faces in body.FACES order); for each, the CPPN is
+queried at the candidate cell (x, y, z) and tree depth (the core is depth 0); the highest of the
+brick / hinge / empty scores picks the module and the higher of the 0° / 90° scores its
+rotation. A candidate whose cell is taken is not placed (its branch ends); growth stops at
+``max_modules`` modules, the core included. Ties go to the first listed (brick, hinge, empty;
+0°, 90°).
+
+Brain (paper, "Genotype of brain"): the CPPN's inputs are the grid cells of two joints; a joint's
+internal weight is the output at (cell_i, cell_i), a neighbour pair's coupling the output at
+(cell_i, cell_j) with i < j. The output, in [-1, 1], is mapped linearly onto ``weight_range``.
+
+Both decoders are deterministic functions of the genome.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from tol_controller.body import (
+    BRICK,
+    CORE,
+    FACES,
+    HINGE,
+    Body,
+    child_orientation,
+    face_cell,
+    parse_body,
+)
+from tol_controller.brain import WEIGHT_RANGE, Brain
+from tol_evolution.cppn import Genome, NeatParams
+
+# Body CPPN: inputs (after the bias) x, y, z, depth; outputs brick, hinge, empty, rot 0, rot 90.
+BODY_INPUTS = 4
+BODY_OUTPUTS = 5
+BODY_TYPES: tuple[str | None, ...] = (BRICK, HINGE, None)
+BODY_ROTATIONS = (0, 90)
+# Brain CPPN: inputs (after the bias) x1, y1, z1, x2, y2, z2; output the weight.
+BRAIN_INPUTS = 6
+BRAIN_OUTPUTS = 1
+# Paper: growth stops at ten modules, the core included.
+MAX_MODULES = 10
+# "highest" is the paper's rule; "lowest" is what the authors' code did.
+CHOICES = ("highest", "lowest")
+
+
+def initial_body_genome(rng: np.random.Generator, params: NeatParams | None = None) -> Genome:
+    """A fresh body genome (4 inputs, 5 outputs) with the start mutations applied."""
+    return Genome.initial(BODY_INPUTS, BODY_OUTPUTS, rng, params)
+
+
+def initial_brain_genome(rng: np.random.Generator, params: NeatParams | None = None) -> Genome:
+    """A fresh brain genome (6 inputs, 1 output) with the start mutations applied."""
+    return Genome.initial(BRAIN_INPUTS, BRAIN_OUTPUTS, rng, params)
+
+
+def _check_shape(genome: Genome, n_inputs: int, n_outputs: int, what: str) -> None:
+    if (genome.n_inputs, genome.n_outputs) != (n_inputs, n_outputs):
+        raise ValueError(f"{what} genome must have {n_inputs} inputs and {n_outputs} outputs, "
+                         f"got {genome.n_inputs} and {genome.n_outputs}")
+
+
+def _pick(scores: np.ndarray, choose: str) -> int:
+    """Index of the highest (or lowest) score; the first one on ties."""
+    return int(np.argmax(scores) if choose == "highest" else np.argmin(scores))
+
+
+def decode_body(genome: Genome, max_modules: int = MAX_MODULES, choose: str = "highest",
+                name: str = "") -> Body:
+    """Grow the body a body genome encodes (see the module docstring)."""
+    _check_shape(genome, BODY_INPUTS, BODY_OUTPUTS, "body")
+    if isinstance(max_modules, bool) or not isinstance(max_modules, int) or max_modules < 1:
+        raise ValueError(f"max_modules must be an integer >= 1, got {max_modules!r}")
+    if choose not in CHOICES:
+        raise ValueError(f"choose must be one of {', '.join(CHOICES)}, got {choose!r}")
+    tree: dict[str, Any] = {"type": CORE, "children": {}}
+    cells = [(0, 0, 0)]
+    occupied = {cells[0]}
+    # (tree node, cell, orientation, depth, face) per open face.
+    queue: deque[tuple[dict[str, Any], tuple[int, int, int], np.ndarray, int, str]] = deque(
+        (tree, cells[0], np.eye(3), 0, face) for face in FACES[CORE])
+    while queue and len(cells) < max_modules:
+        node, cell, orientation, depth, face = queue.popleft()
+        candidate = face_cell(cell, orientation, face)
+        if candidate in occupied:
+            continue
+        scores = genome.activate([*candidate, depth + 1])
+        module_type = BODY_TYPES[_pick(scores[:3], choose)]
+        if module_type is None:
+            continue
+        rotation = BODY_ROTATIONS[_pick(scores[3:], choose)]
+        child: dict[str, Any] = {"type": module_type, "rotation": rotation, "children": {}}
+        node["children"][face] = child
+        occupied.add(candidate)
+        cells.append(candidate)
+        child_rot = child_orientation(orientation, face, rotation)
+        queue.extend((child, candidate, child_rot, depth + 1, f)
+                     for f in FACES[module_type])
+    body = parse_body(tree, name)
+    parsed = [m.cell for m in body.modules]
+    if parsed != cells:
+        raise RuntimeError(f"decode_body: the parser placed the modules at {parsed}, the "
+                           f"decoder at {cells} (body.face_cell and parse_body disagree)")
+    return body
+
+
+def decode_brain(genome: Genome, body: Body,
+                 weight_range: tuple[float, float] = WEIGHT_RANGE) -> Brain:
+    """The CPG weights a brain genome gives ``body``. An output o in [-1, 1] (clipped there,
+    which only matters for a linear output) becomes mid + half * o, so the default [-1, 1]
+    keeps o exactly and (-3, 1) reproduces the authors' 2o - 1."""
+    _check_shape(genome, BRAIN_INPUTS, BRAIN_OUTPUTS, "brain")
+    low, high = (float(v) for v in weight_range)
+    if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+        raise ValueError(f"weight_range must be finite (low, high) with low <= high, got "
+                         f"{weight_range!r}")
+    mid, half = (low + high) / 2.0, (high - low) / 2.0
+    cells = [j.cell for j in body.joints]
+    queries = [(i, i) for i in range(len(cells))] + list(body.pairs)
+    weights = []
+    for i, j in queries:
+        out = float(genome.activate([*cells[i], *cells[j]])[0])
+        weights.append(mid + half * min(max(out, -1.0), 1.0))
+    return Brain.from_weights(body, weights)

@@ -1,0 +1,304 @@
+"""One evolutionary run, start to end: config + mode + seed -> a run directory with its bag.
+
+    run = EvolutionRun(load_config("quick"), "evolution_learning", seed=1, out_dir="runs/x",
+                       backend=InProcessBackend(TrialRunner()))
+    summary = run.run()
+
+The run directory holds ``run.json`` (mode, seed, the resolved config) and ``bag/`` (see
+recorder.py). ``resume=True`` continues a run that was stopped (even by kill -9): files cut
+short are repaired, the recorded trials become a cache, and the deterministic computation is
+replayed from the start -- recorded outcomes are taken instead of simulated, only what is
+missing runs and is recorded -- so the run ends exactly where an uninterrupted one would.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tol_controller.body import Body
+from tol_controller.controller import ControllerSettings
+from tol_controller.messages import body_to_msg
+from tol_evolution import cppn, decode, descriptors
+from tol_evolution.config import ExperimentConfig, config_to_dict, validate_mode
+from tol_evolution.ea import Candidate, MuPlusLambda
+from tol_evolution.experiment import (
+    Backend,
+    Progress,
+    RobotResult,
+    Scheduler,
+    TrialScore,
+    directions_and_targets,
+    learning_batches,
+    rng_for,
+)
+from tol_evolution.fitness import FitnessParams
+from tol_evolution.reader import read_run
+from tol_evolution.recorder import BagWriter, bag_files, repair
+from tol_evolution.revde import RevDEkNN, RevDEParams
+from tol_sim.trial import TrialOutcome
+from tol_sim.world import PhysicsSettings
+
+_RNG_LEARN = 1
+RUN_FILE = "run.json"
+
+
+class RunError(RuntimeError):
+    """A run that cannot start or resume as asked (the message says why)."""
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for dist in ("pybullet", "numpy", "scipy", "scikit-learn", "mcap", "mcap-ros2-support",
+                 "ros-jazzy-rclpy"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def physics_of(cfg: ExperimentConfig) -> PhysicsSettings:
+    return PhysicsSettings(**cfg.physics)
+
+
+def controller_of(cfg: ExperimentConfig) -> ControllerSettings:
+    return ControllerSettings(**cfg.controller)
+
+
+def fitness_of(cfg: ExperimentConfig) -> FitnessParams:
+    return FitnessParams(**cfg.fitness)
+
+
+def neat_of(cfg: ExperimentConfig) -> cppn.NeatParams:
+    return cppn.NeatParams(**cfg.genome.neat)
+
+
+def revde_of(cfg: ExperimentConfig) -> RevDEParams:
+    lp = cfg.learning
+    return RevDEParams(population=lp.population, scaling=lp.scaling, crossover=lp.crossover,
+                       neighbours=lp.neighbours, iterations=lp.iterations,
+                       init_sigma=lp.init_sigma, lower=lp.lower, upper=lp.upper)
+
+
+def assessments_per_robot(cfg: ExperimentConfig, learn: bool) -> int:
+    lp = cfg.learning
+    return lp.population * (1 + lp.iterations) if learn else 1
+
+
+@dataclass
+class Genomes:
+    """A robot's genotype: a body CPPN and a brain CPPN, varied separately."""
+
+    body: cppn.Genome
+    brain: cppn.Genome
+
+    def to_json(self) -> dict[str, Any]:
+        return {"body": self.body.to_dict(), "brain": self.brain.to_dict()}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Genomes:
+        return cls(cppn.Genome.from_dict(data["body"]), cppn.Genome.from_dict(data["brain"]))
+
+
+class EvolutionRun:
+    def __init__(self, config: ExperimentConfig, mode: str, seed: int, out_dir: str | Path,
+                 backend: Backend, resume: bool = False,
+                 log: Callable[[str], None] = print) -> None:
+        validate_mode(mode)
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise RunError(f"seed must be a non-negative integer, got {seed!r}")
+        self.cfg, self.mode, self.seed = config, mode, seed
+        self.learn = mode == "evolution_learning"
+        self.out = Path(out_dir)
+        self.backend, self.resume, self.log = backend, resume, log
+        self.neat = neat_of(config)
+        self.fitness = fitness_of(config)
+        self.revde = revde_of(config)
+        self.directions, self.targets = directions_and_targets(
+            list(config.trial.target_directions_deg), config.trial.target_distance)
+        self.run_info = {"mode": mode, "seed": seed, "config": config_to_dict(config)}
+        self.progress = Progress()
+        self.recorded_individuals: set[int] = set()
+        self.recorded_generations: set[int] = set()
+        self.cache: dict[tuple, TrialScore] = {}
+        self.evaluations = 0
+        self.trials = 0
+
+    # -- genome operations (all randomness from the generators the EA hands in) ----------
+    def _init(self, rng: np.random.Generator) -> Genomes:
+        return Genomes(cppn.Genome.initial(decode.BODY_INPUTS, decode.BODY_OUTPUTS, rng,
+                                           self.neat),
+                       cppn.Genome.initial(decode.BRAIN_INPUTS, decode.BRAIN_OUTPUTS, rng,
+                                           self.neat))
+
+    def _crossover(self, a: Genomes, b: Genomes, rng: np.random.Generator,
+                   a_fitter: bool) -> Genomes:
+        return Genomes(a.body.crossover(b.body, rng, a_fitter, self.neat),
+                       a.brain.crossover(b.brain, rng, a_fitter, self.neat))
+
+    def _mutate(self, g: Genomes, rng: np.random.Generator) -> Genomes:
+        return Genomes(g.body.mutate(rng, self.neat), g.brain.mutate(rng, self.neat))
+
+    def _phenotype(self, c: Candidate) -> tuple[Body, np.ndarray]:
+        g = self.cfg.genome
+        body = decode.decode_body(c.genome.body, max_modules=g.max_modules, choose=g.choose,
+                                  name=f"robot-{c.id}")
+        brain = decode.decode_brain(c.genome.brain, body, weight_range=tuple(g.weight_range))
+        return body, brain.weights
+
+    # -- recording ---------------------------------------------------------------------
+    def _prepare(self) -> BagWriter:
+        bag = self.out / "bag"
+        run_file = self.out / RUN_FILE
+        existing = bag_files(bag) if bag.is_dir() else []
+        if existing and not self.resume:
+            raise RunError(f"{self.out} already holds a run: use --resume to continue it or "
+                           f"choose another output directory")
+        if self.resume and existing:
+            recorded = json.loads(run_file.read_text()) if run_file.exists() else None
+            if recorded != json.loads(json.dumps(self.run_info)):
+                raise RunError(f"{self.out} holds a run with another mode, seed or config; "
+                               f"resume it with the same ones (see {run_file})")
+            for f in existing:
+                kept = repair(f)
+                if kept >= 0:
+                    self.log(f"repaired {f.name} (cut short): {kept} messages kept")
+            self._load_cache(read_run(bag))
+        self.out.mkdir(parents=True, exist_ok=True)
+        if not run_file.exists():
+            run_file.write_text(json.dumps(self.run_info, indent=2, sort_keys=True) + "\n")
+        writer = BagWriter(bag, len(existing))
+        if not existing:
+            writer.write("/config", {"data": json.dumps(
+                {**self.run_info, "versions": versions()}, sort_keys=True)})
+        else:
+            self._event(writer, "resumed", "", None,
+                        f"session {len(existing)}: {len(self.cache)} trials recorded before")
+        return writer
+
+    def _load_cache(self, run: Any) -> None:
+        for t in run.trials:
+            s = TrialScore(t.robot_id, t.generation, t.phase, t.iteration, t.candidate,
+                           t.target_index, t.target_direction, np.asarray(t.weights),
+                           TrialOutcome(np.zeros((0, 4)), (t.result.target.x,
+                                                           t.result.target.y)),
+                           t.beta, t.alpha, t.theta, t.gamma, t.fitness)
+            self.cache[s.key] = s
+        self.recorded_individuals = {int(i.id) for i in run.individuals}
+        self.recorded_generations = {int(g.generation) for g in run.generations}
+
+    @staticmethod
+    def _event(writer: BagWriter, kind: str, worker: str, robot: int | None,
+               detail: str) -> None:
+        writer.write("/events", {"kind": kind, "worker": worker, "has_robot": robot is not None,
+                                 "robot_id": robot or 0, "detail": detail})
+
+    def _record_trials(self, writer: BagWriter, scores: list[TrialScore]) -> None:
+        for s in scores:
+            out = s.outcome
+            writer.write("/trials", {
+                "robot_id": s.robot_id, "generation": s.generation, "phase": s.phase,
+                "iteration": s.iteration, "candidate": s.candidate,
+                "weights": [float(w) for w in s.weights], "target_index": s.target_index,
+                "target_direction": s.direction, "beta": s.beta, "alpha": s.alpha,
+                "theta": s.theta, "gamma": s.gamma, "fitness": s.fitness,
+                "result": {
+                    "id": f"robot-{s.robot_id}/iter-{s.iteration}", "brain_index": s.candidate,
+                    "target": {"x": float(out.target[0]), "y": float(out.target[1]), "z": 0.0},
+                    "status": {"ok": 0, "unstable": 1, "invalid": 2}[out.status],
+                    "error": out.error,
+                    "path": [{"t": float(p[0]), "x": float(p[1]), "y": float(p[2]),
+                              "heading": float(p[3])} for p in out.path],
+                    "sample_period": out.sample_period, "path_length": out.path_length,
+                    "sim_time": out.sim_time, "wall_time": out.wall_time,
+                    "worker": str(out.extras.get("worker", ""))}})
+
+    def _record_individual(self, writer: BagWriter, c: Candidate, body: Body,
+                           r: RobotResult) -> None:
+        if c.id in self.recorded_individuals:
+            return
+        d = descriptors.describe(body)
+        msg = body_to_msg(body)
+        writer.write("/individuals", {
+            "id": c.id, "parents": list(c.parents), "generation": c.generation,
+            "body_genome": c.genome.body.to_json(), "brain_genome": c.genome.brain.to_json(),
+            "body": {"name": msg.name, "modules": [
+                {"parent": m.parent, "face": m.face, "type": m.type, "rotation": m.rotation}
+                for m in msg.modules]},
+            "inherited_weights": [float(w) for w in r.inherited_weights],
+            "best_weights": [float(w) for w in r.best_weights],
+            "inherited_fitness": r.inherited_fitness, "learned_fitness": r.learned_fitness,
+            "learning_delta": r.learning_delta, "assessments": r.assessments,
+            "trials": r.trials, "failure": r.failure,
+            "descriptor_names": list(d), "descriptor_values": [float(v) for v in d.values()]})
+        self.recorded_individuals.add(c.id)
+
+    # -- the run -----------------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        writer = self._prepare()
+        ea = MuPlusLambda(self.cfg.evolution, self.seed, self._init, self._crossover,
+                          self._mutate)
+        per_robot = assessments_per_robot(self.cfg, self.learn) * len(self.targets)
+        p = self.progress
+        p.trials_total = ea.params.robots_per_run * per_robot
+
+        def on_event(kind: str, worker: str, robot: int | None, detail: str) -> None:
+            self._event(writer, kind, worker, robot, detail)
+            self.log(f"{kind}: {worker}: {detail}")
+
+        scheduler = Scheduler(self.backend, self.fitness,
+                              lambda scores: self._record_trials(writer, scores), on_event,
+                              self.cache, progress=lambda: self.log(p.line()))
+        try:
+            while not ea.done:
+                candidates = ea.ask()
+                p.generation = candidates[0].generation
+                bodies: dict[int, Body] = {}
+                tasks = {}
+                for c in candidates:
+                    body, w0 = self._phenotype(c)
+                    bodies[c.id] = body
+                    tasks[c.id] = learning_batches(
+                        c.id, c.generation, body, w0, self.learn,
+                        lambda x0, cid=c.id: RevDEkNN(x0, rng_for(self.seed, cid, _RNG_LEARN),
+                                                      self.revde),
+                        self.targets, self.directions, self.cfg.trial.duration)
+                results = scheduler.run(tasks)
+                p.trials_done = scheduler.trials_done
+                p.replayed = scheduler.trials_replayed
+                for c in candidates:
+                    r = results[c.id]
+                    self.evaluations += r.assessments
+                    self.trials += r.trials
+                    self._record_individual(writer, c, bodies[c.id], r)
+                ea.tell({c.id: results[c.id].learned_fitness for c in candidates})
+                fit = np.array([f for _, f in ea.population])
+                p.best, p.mean = float(fit.max()), float(fit.mean())
+                if ea.generation not in self.recorded_generations:
+                    writer.write("/generations", {
+                        "generation": ea.generation,
+                        "population": [c.id for c, _ in ea.population],
+                        "mean_fitness": p.mean, "max_fitness": p.best,
+                        "robots_built": ea.robots_built, "evaluations": self.evaluations,
+                        "trials": self.trials})
+                    self.recorded_generations.add(ea.generation)
+                self.log(p.line())
+        finally:
+            writer.close()
+        best, best_f = ea.best
+        return {"mode": self.mode, "seed": self.seed, "generations": ea.generation,
+                "robots_built": ea.robots_built, "evaluations": self.evaluations,
+                "trials": self.trials, "trials_replayed": p.replayed,
+                "best_id": best.id, "best_fitness": best_f,
+                "population": [[c.id, f] for c, f in ea.population],
+                "bag": str(self.out / "bag"), "wall_time": time.monotonic() - p.started}
+

@@ -1,0 +1,61 @@
+# Paper preset: Luo et al., "The Effects of Learning in Morphologically Evolving Robot Systems"
+# (Table 2 "Main experiment parameters", Table 1 RevDEknn, the text), and SPEC-NOTES where the
+# paper is silent. This file is complete: it is the root every other configuration starts from.
+#
+# Your own file may be partial: `base: paper` (the default) or `base: quick` names the preset it
+# starts from, and every key it sets replaces the base's value (mappings merge key by key, lists
+# are replaced whole); a file without `name` is named after its file. The run mode
+# (evolution_only | evolution_learning) is chosen on the command line, not here.
+#
+# Trials per run: robots built = population + generations x offspring = 100 + 30 x 50 = 1600
+#   evolution_only:      1600 robots x 3 targets                                =   4,800
+#   evolution_learning:  1600 robots x (X + X x g = 10 + 10 x 10) x 3 targets   = 528,000
+# (the paper counts (50 + 50 x 30) robots and 100 brains per robot: 4,650 and 465,000.)
+name: paper
+evolution:
+  population: 100        # mu
+  offspring: 50          # lambda
+  generations: 30        # offspring rounds after the initial population
+  tournament: 2          # binary tournaments, with replacement
+  crossover_prob: 0.8
+  mutation_prob: 0.8
+  survivors: paper       # paper: best mu - lambda parents + all offspring; tournament: authors' code
+learning:                # RevDEknn
+  population: 10         # X
+  scaling: 0.5           # F
+  crossover: 0.9         # CR
+  neighbours: 3          # K
+  iterations: 10         # g
+  init_sigma: 1.0        # Gaussian perturbations of the inherited weights
+  lower: -1.0
+  upper: 1.0
+trial:
+  duration: 50.0         # s per trial
+  target_directions_deg: [0.0, 120.0, 240.0]
+  target_distance: 10.0  # m
+physics:                 # tol_sim.world.PhysicsSettings (docs/physics.md)
+  physics_rate: 240.0
+  solver_iterations: 10
+  contact_threshold: 0.002
+  friction: 1.0
+controller:              # tol_controller.controller.ControllerSettings
+  control_rate: 8.0
+  integrator: rk4
+  steering_exponent: 7.0
+fitness:                 # tol_evolution.fitness.FitnessParams, equation 8
+  omega: 0.01
+  epsilon: 1.0e-10
+  min_progress: 0.10
+genome:
+  max_modules: 10        # including the core
+  choose: highest        # the highest CPPN output wins (the authors' code: lowest)
+  weight_range: [-1.0, 1.0]
+  neat:                  # CPPN mutation (the authors' MultiNEAT settings; cppn.NeatParams)
+    add_connection: 0.08
+    add_node: 0.01
+    weight_mutation: 0.90
+    activation_mutation: 0.03
+    weight_sigma: 0.2
+    weight_replace: 0.1
+    max_weight: 8.0
+    start_mutations: 10

@@ -1,0 +1,315 @@
+"""Run bags: rosbag2-style MCAP files written with the `mcap` library.
+
+A run's bag is a directory (``OUT/bag``) holding one MCAP file per session of the run
+(``bag_0.mcap``, and ``bag_1.mcap`` ... after each resume) and a rosbag2 ``metadata.yaml``
+listing them, so ``ros2 bag info``, Foxglove and the ``rosbags`` reader open it.
+
+Each file has profile ``ros2``; schemas are ``ros2msg`` with the definitions of nested types
+appended the rosbag2 way (a line of 80 ``=``, ``MSG: pkg/Type``, the text); messages are exact
+CDR (mcap_ros2's encoder: rclpy's serializer pads payloads, which rosbags refuses); channels
+carry ``offered_qos_profiles`` and ``topic_type_hash`` metadata; a ``rosbag2`` metadata record
+closes the file. Chunks are small and flushed as soon as they are complete, so a run killed at
+any moment loses at most the chunk in progress; ``repair`` turns a file cut short into a valid
+one.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
+from mcap_ros2._dynamic import serialize_dynamic
+
+TOPICS: dict[str, str] = {
+    "/config": "std_msgs/msg/String",
+    "/trials": "tol_msgs/msg/TrialRecord",
+    "/individuals": "tol_msgs/msg/Individual",
+    "/generations": "tol_msgs/msg/GenerationSummary",
+    "/events": "tol_msgs/msg/RunEvent",
+}
+# Small chunks: a killed run loses at most the chunk in progress (~8 trials of 50 s).
+CHUNK_SIZE = 64 * 1024
+BAG_VERSION = 8
+# What a rosbag2 recorder would offer for a reliable, volatile, keep-last publisher.
+QOS_YAML = (
+    "- history: 1\n  depth: 1000\n  reliability: 1\n  durability: 2\n"
+    "  deadline:\n    sec: 9223372036\n    nsec: 854775807\n"
+    "  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n"
+    "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
+    "  avoid_ros_namespace_conventions: false"
+)
+_PRIMITIVES = {
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
+    "uint32", "int64", "uint64", "string", "wstring",
+}
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be written or read as asked."""
+
+
+def _share_dir(package: str) -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(package))
+
+
+def _msg_file(type_name: str) -> Path:
+    pkg, _, name = type_name.split("/")
+    return _share_dir(pkg) / "msg" / f"{name}.msg"
+
+
+def _dependencies(pkg: str, text: str) -> list[str]:
+    """Nested message types of a .msg text, as pkg/msg/Type, in order of appearance."""
+    out = []
+    for raw in text.splitlines():
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split()
+        # Constants: "type NAME=value" or "type NAME = value".
+        if len(parts) >= 2 and ("=" in parts[1] or (len(parts) > 2 and parts[2][0] == "=")):
+            continue
+        base = re.sub(r"<=\d+$", "", re.sub(r"\[[^\]]*\]$", "", parts[0]))
+        if base in _PRIMITIVES:
+            continue
+        if base == "Header":
+            base = "std_msgs/Header"
+        pkg_name, name = (base.split("/")[0], base.split("/")[-1]) if "/" in base else (pkg, base)
+        out.append(f"{pkg_name}/msg/{name}")
+    return out
+
+
+def message_definition(type_name: str) -> str:
+    """The rosbag2 ``ros2msg`` schema text of a type: its .msg text, then every nested type
+    once (depth first, in order of appearance) after a separator line."""
+    seen = [type_name]
+    texts = {type_name: _msg_file(type_name).read_text()}
+    stack = [type_name]
+    order: list[str] = []
+    while stack:
+        current = stack.pop(0)
+        for dep in _dependencies(current.split("/")[0], texts[current]):
+            if dep not in seen:
+                seen.append(dep)
+                texts[dep] = _msg_file(dep).read_text()
+                order.append(dep)
+                stack.append(dep)
+    parts = [texts[type_name].rstrip("\n")]
+    for dep in order:
+        pkg, _, name = dep.split("/")
+        parts.append("=" * 80 + f"\nMSG: {pkg}/{name}\n" + texts[dep].rstrip("\n"))
+    return "\n".join(parts) + "\n"
+
+
+def type_hash(type_name: str) -> str:
+    pkg, _, name = type_name.split("/")
+    try:
+        data = json.loads((_share_dir(pkg) / "msg" / f"{name}.json").read_text())
+        return next(h["hash_string"] for h in data["type_hashes"] if h["type_name"] == type_name)
+    except (OSError, StopIteration, KeyError, ValueError):
+        return ""
+
+
+@dataclass
+class _Topic:
+    channel_id: int
+    encode: Any
+    count: int = 0
+
+
+class BagWriter:
+    """Writes one MCAP file of a run's bag. ``close`` finishes it and rewrites
+    metadata.yaml for every file in the bag directory."""
+
+    def __init__(self, bag_dir: str | Path, index: int = 0) -> None:
+        self.dir = Path(bag_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.path = self.dir / f"bag_{index}.mcap"
+        if self.path.exists():
+            raise BagError(f"{self.path} exists already: a bag file is never overwritten")
+        self._file = open(self.path, "xb")  # noqa: SIM115 - closed in close()
+        self._writer = McapWriter(self._file, chunk_size=CHUNK_SIZE,
+                                  compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="tol_evolution recorder (mcap)")
+        self._topics: dict[str, _Topic] = {}
+        self.start_ns: int | None = None
+        self.end_ns = 0
+        self.closed = False
+
+    def _topic(self, topic: str) -> _Topic:
+        t = self._topics.get(topic)
+        if t is None:
+            type_name = TOPICS[topic]
+            text = message_definition(type_name)
+            schema_id = self._writer.register_schema(type_name, "ros2msg", text.encode())
+            channel_id = self._writer.register_channel(
+                topic, "cdr", schema_id,
+                metadata={"offered_qos_profiles": QOS_YAML,
+                          "topic_type_hash": type_hash(type_name)})
+            encoders = serialize_dynamic(type_name, text)
+            t = self._topics[topic] = _Topic(channel_id, encoders[type_name])
+        return t
+
+    def write(self, topic: str, message: Any, log_time_ns: int | None = None) -> None:
+        """Record a message (an rclpy message object or a dict of its fields)."""
+        if self.closed:
+            raise BagError(f"{self.path} is closed")
+        t = self._topic(topic)
+        now = time.time_ns() if log_time_ns is None else log_time_ns
+        self.start_ns = now if self.start_ns is None else min(self.start_ns, now)
+        self.end_ns = max(self.end_ns, now)
+        self._writer.add_message(t.channel_id, log_time=now, publish_time=now,
+                                 data=t.encode(message), sequence=t.count)
+        t.count += 1
+        # Messages wait in the writer's chunk; a finished chunk goes to the OS right away, so
+        # a killed run loses at most the chunk in progress.
+        self._file.flush()
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        info = _file_info(self.path.name, self.start_ns or 0, self.end_ns,
+                          {topic: t.count for topic, t in self._topics.items()})
+        self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
+            _bag_info([info]), sort_keys=False)})
+        self._writer.finish()
+        self._file.flush()
+        self._file.close()
+        self.closed = True
+        write_metadata(self.dir)
+
+
+def _file_info(name: str, start: int, end: int, counts: dict[str, int]) -> dict[str, Any]:
+    return {"path": name, "start": start, "end": end, "counts": counts}
+
+
+def _bag_info(files: list[dict[str, Any]]) -> dict[str, Any]:
+    counts: dict[str, int] = {}
+    for f in files:
+        for topic, n in f["counts"].items():
+            counts[topic] = counts.get(topic, 0) + n
+    starts = [f["start"] for f in files if sum(f["counts"].values())]
+    start = min(starts, default=0)
+    end = max((f["end"] for f in files), default=0)
+    return {
+        "version": BAG_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": max(0, end - start)},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": sum(counts.values()),
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": topic, "type": TOPICS[topic],
+                                "serialization_format": "cdr",
+                                "offered_qos_profiles": QOS_YAML,
+                                "type_description_hash": type_hash(TOPICS[topic])},
+             "message_count": n}
+            for topic, n in counts.items()
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [f["path"] for f in files],
+        "files": [{"path": f["path"],
+                   "starting_time": {"nanoseconds_since_epoch": f["start"]},
+                   "duration": {"nanoseconds": max(0, f["end"] - f["start"])},
+                   "message_count": sum(f["counts"].values())} for f in files],
+        "custom_data": {"writer": "tol_evolution"},
+        "ros_distro": "jazzy",
+    }
+
+
+def bag_files(bag_dir: str | Path) -> list[Path]:
+    """The MCAP files of a bag directory in session order."""
+    files = sorted(Path(bag_dir).glob("bag_*.mcap"), key=lambda p: int(p.stem.split("_")[1]))
+    return files
+
+
+def _summary_info(path: Path) -> dict[str, Any]:
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    if summary is None or summary.statistics is None:
+        raise BagError(f"{path} has no summary (cut short?)")
+    stats = summary.statistics
+    counts = {summary.channels[cid].topic: n for cid, n in stats.channel_message_counts.items()}
+    return _file_info(path.name, stats.message_start_time, stats.message_end_time, counts)
+
+
+def write_metadata(bag_dir: str | Path) -> None:
+    """(Re)write metadata.yaml from the finished files of the bag."""
+    infos = [_summary_info(p) for p in bag_files(bag_dir)]
+    text = yaml.safe_dump({"rosbag2_bagfile_information": _bag_info(infos)}, sort_keys=False)
+    tmp = Path(bag_dir) / "metadata.yaml.tmp"
+    tmp.write_text(text)
+    tmp.replace(Path(bag_dir) / "metadata.yaml")
+
+
+def is_complete(path: str | Path) -> bool:
+    try:
+        _summary_info(Path(path))
+        return True
+    except Exception:  # noqa: BLE001 - any failure to read the summary means "not complete"
+        return False
+
+
+def read_records(path: str | Path) -> tuple[dict[int, Schema], dict[int, Channel], list[Message]]:
+    """Every complete record of an MCAP file, even one cut short (reading stops at the cut)."""
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    messages: list[Message] = []
+    with open(path, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+        except Exception:  # noqa: BLE001 - the end of a file cut short: keep what was read
+            pass
+    return schemas, channels, messages
+
+
+def repair(path: str | Path) -> int:
+    """Rewrite a file cut short (a killed run) as a valid MCAP file holding every complete
+    message; returns how many messages were kept. A complete file is left alone."""
+    path = Path(path)
+    if is_complete(path):
+        return -1
+    schemas, channels, messages = read_records(path)
+    tmp = path.with_suffix(".mcap.repair")
+    with open(tmp, "wb") as f:
+        w = McapWriter(f, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="tol_evolution recorder (mcap, repaired)")
+        schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data)
+                      for sid, s in schemas.items()}
+        channel_ids = {cid: w.register_channel(c.topic, c.message_encoding,
+                                               schema_ids[c.schema_id], metadata=c.metadata)
+                       for cid, c in channels.items() if c.schema_id in schema_ids}
+        counts: dict[str, int] = {}
+        start, end = None, 0
+        for m in messages:
+            if m.channel_id not in channel_ids:
+                continue
+            w.add_message(channel_ids[m.channel_id], log_time=m.log_time,
+                          publish_time=m.publish_time, data=m.data, sequence=m.sequence)
+            topic = channels[m.channel_id].topic
+            counts[topic] = counts.get(topic, 0) + 1
+            start = m.log_time if start is None else min(start, m.log_time)
+            end = max(end, m.log_time)
+        info = _file_info(path.name, start or 0, end, counts)
+        w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(_bag_info([info]),
+                                                                          sort_keys=False)})
+        w.finish()
+    tmp.replace(path)
+    return sum(counts.values())

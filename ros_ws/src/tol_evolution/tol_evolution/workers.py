@@ -1,0 +1,250 @@
+"""Simulator workers over ROS: a Backend for the Scheduler that sends each batch of trials to
+an idle ``sim_node`` (service ``run_trials``) and keeps every worker busy.
+
+Workers are either started here (``spawn``: ``sim_node`` processes in namespaces
+``/tol_worker_<k>`` with ``live:=false``) or discovered on the ROS graph (any node serving a
+tol_msgs/srv/RunTrials service in the domain: other machines included -- DDS is the
+distributed layer). A batch whose worker dies, times out or answers with an error goes back to
+the Scheduler, which sends it to another worker and records the failure; a worker that was
+spawned here and died is started again.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from ament_index_python.packages import get_package_prefix
+from geometry_msgs.msg import Point
+from rclpy.node import Node
+from tol_msgs.msg import TrialRequest, TrialResult
+from tol_msgs.srv import RunTrials
+
+from tol_controller.messages import body_to_msg, brain_to_msg
+from tol_evolution.experiment import Batch
+from tol_sim.trial import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
+
+_STATUS = {TrialResult.STATUS_OK: STATUS_OK, TrialResult.STATUS_UNSTABLE: STATUS_UNSTABLE,
+           TrialResult.STATUS_INVALID: STATUS_INVALID}
+SERVICE_TYPE = "tol_msgs/srv/RunTrials"
+
+
+class WorkerError(RuntimeError):
+    """A batch that a worker could not answer (died, timed out, broke the protocol)."""
+
+
+def batch_request(batch: Batch) -> RunTrials.Request:
+    req = RunTrials.Request()
+    req.request = TrialRequest(id=batch.label, body=body_to_msg(batch.body),
+                               brains=[brain_to_msg(b) for b in batch.brains],
+                               targets=[Point(x=float(x), y=float(y)) for x, y in batch.targets],
+                               duration=float(batch.duration))
+    return req
+
+
+def outcomes_from(batch: Batch, response: RunTrials.Response) -> list[TrialOutcome]:
+    """Trial outcomes of a response. A refused request (the worker says the body or brain
+    cannot be simulated) becomes invalid trials carrying the reason: fitness 0, recorded."""
+    if not response.ok:
+        return [TrialOutcome(np.zeros((0, 4)), target, STATUS_INVALID, response.error,
+                             extras={"worker": ""})
+                for _ in batch.brains for target in batch.targets]
+    if len(response.results) != batch.size:
+        raise WorkerError(f"{len(response.results)} results for {batch.size} trials")
+    outs = []
+    for r in response.results:
+        path = np.array([(s.t, s.x, s.y, s.heading) for s in r.path], dtype=float).reshape(-1, 4)
+        outs.append(TrialOutcome(path, (r.target.x, r.target.y), _STATUS.get(r.status,
+                                                                            STATUS_INVALID),
+                                 r.error, r.sample_period, r.sim_time, r.wall_time,
+                                 extras={"worker": r.worker}))
+    return outs
+
+
+def _die_with_parent() -> None:
+    """In a spawned worker (Linux): get SIGKILL when the experiment process dies, even by
+    kill -9, so no orphaned simulator keeps running."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+@dataclass
+class _Worker:
+    name: str                      # namespace, e.g. /tol_worker_0
+    client: object
+    process: subprocess.Popen | None = None
+    busy: int | None = None        # ticket in flight
+    future: object = None
+    deadline: float = 0.0
+    batch: Batch | None = None
+    ready: bool = False
+    restarts: int = 0
+    params: list[str] = field(default_factory=list)
+    base: str = ""                 # the name it was first started under
+
+    def __post_init__(self) -> None:
+        self.base = self.base or self.name
+
+
+class RosWorkers:
+    """Backend over sim_node workers. ``node`` is spun by ``poll``."""
+
+    def __init__(self, node: Node, seconds_per_sim_second: float = 0.05,
+                 min_timeout: float = 60.0) -> None:
+        self.node = node
+        self.workers: list[_Worker] = []
+        self.seconds_per_sim_second = seconds_per_sim_second
+        self.min_timeout = min_timeout
+        self._done: list[tuple[int, list[TrialOutcome] | Exception, str]] = []
+        self.log_dir: str | os.PathLike | None = None
+
+    # -- pool -------------------------------------------------------------------------
+    def spawn(self, count: int, params: list[str], prefix: str = "/tol_worker",
+              log_dir: str | os.PathLike | None = None) -> None:
+        """Start ``count`` sim_node workers; their output goes to LOG_DIR/<name>.log."""
+        self.log_dir = log_dir
+        for k in range(count):
+            name = f"{prefix}_{k}"
+            w = _Worker(name, self.node.create_client(RunTrials, f"{name}/run_trials"),
+                        params=params)
+            self._start(w)
+            self.workers.append(w)
+
+    def _start(self, w: _Worker) -> None:
+        exe = os.path.join(get_package_prefix("tol_sim"), "lib", "tol_sim", "sim_node")
+        args = [exe, "--ros-args", "-r", f"__ns:={w.name}", "-p", "live:=false"]
+        for p in w.params:
+            args += ["-p", p]
+        log = subprocess.DEVNULL
+        if self.log_dir:
+            os.makedirs(self.log_dir, exist_ok=True)
+            log = open(os.path.join(self.log_dir, w.name.strip("/") + ".log"), "ab")  # noqa: SIM115
+        w.process = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+                                     start_new_session=True, preexec_fn=_die_with_parent)
+        if log is not subprocess.DEVNULL:
+            log.close()
+        w.ready = False
+
+    def discover(self, wait: float = 5.0) -> list[str]:
+        """Add every RunTrials service on the graph as a worker (not started by us)."""
+        from rclpy import spin_once
+
+        end = time.monotonic() + wait
+        while time.monotonic() < end:
+            spin_once(self.node, timeout_sec=0.1)
+        known = {w.name for w in self.workers}
+        for service, types in self.node.get_service_names_and_types():
+            if SERVICE_TYPE in types and service.endswith("/run_trials"):
+                name = service[: -len("/run_trials")]
+                if name not in known:
+                    self.workers.append(_Worker(name, self.node.create_client(RunTrials,
+                                                                              service)))
+                    known.add(name)
+        return sorted(known)
+
+    def wait_ready(self, timeout: float = 60.0) -> None:
+        end = time.monotonic() + timeout
+        from rclpy import spin_once
+
+        while not all(w.client.service_is_ready() for w in self.workers):
+            for w in self.workers:
+                if w.process is not None and w.process.poll() is not None:
+                    where = f" (see {self.log_dir})" if self.log_dir else ""
+                    raise WorkerError(f"worker {w.name} exited with code "
+                                      f"{w.process.returncode} while starting{where}")
+            if time.monotonic() > end:
+                missing = [w.name for w in self.workers if not w.client.service_is_ready()]
+                raise WorkerError(f"workers not ready after {timeout:g} s: {missing}")
+            spin_once(self.node, timeout_sec=0.1)
+        for w in self.workers:
+            w.ready = True
+
+    # -- Backend ----------------------------------------------------------------------
+    def free(self) -> int:
+        return sum(1 for w in self.workers if w.busy is None and self._usable(w))
+
+    def _usable(self, w: _Worker) -> bool:
+        if w.process is not None and w.process.poll() is not None:
+            return False
+        if not w.ready:
+            w.ready = w.client.service_is_ready()
+        return w.ready
+
+    def submit(self, ticket: int, batch: Batch) -> None:
+        w = next(w for w in self.workers if w.busy is None and self._usable(w))
+        w.busy, w.batch = ticket, batch
+        w.future = w.client.call_async(batch_request(batch))
+        w.deadline = time.monotonic() + max(
+            self.min_timeout, batch.size * batch.duration * self.seconds_per_sim_second * 10)
+
+    def _fail(self, w: _Worker, error: Exception) -> None:
+        self._done.append((w.busy, error, w.name))
+        if w.future is not None:
+            w.future.cancel()
+        w.busy, w.future, w.batch = None, None, None
+
+    def poll(self, timeout: float) -> list[tuple[int, list[TrialOutcome] | Exception, str]]:
+        from rclpy import spin_once
+
+        spin_once(self.node, timeout_sec=timeout)
+        now = time.monotonic()
+        for w in self.workers:
+            dead = w.process is not None and w.process.poll() is not None
+            if w.busy is not None:
+                if w.future.done():
+                    try:
+                        outs = outcomes_from(w.batch, w.future.result())
+                        self._done.append((w.busy, outs, w.name))
+                        w.busy, w.future, w.batch = None, None, None
+                    except Exception as exc:  # noqa: BLE001 - a broken answer is a failure
+                        self._fail(w, WorkerError(f"bad answer: {exc}"))
+                elif dead:
+                    self._fail(w, WorkerError(f"worker {w.name} died (exit code "
+                                              f"{w.process.returncode})"))
+                elif now > w.deadline:
+                    self._fail(w, WorkerError(f"worker {w.name} timed out"))
+                    if w.process is not None:  # ours: it may hang; start a fresh one
+                        self._kill(w)
+                        dead = True
+            if dead and w.process is not None and w.busy is None:
+                self._restart(w)
+        done, self._done = self._done, []
+        return done
+
+    def _restart(self, w: _Worker) -> None:
+        """Start a dead worker again under a new name: the graph still lists the dead one's
+        service for a while, and a request sent to it would be lost."""
+        w.restarts += 1
+        old = w.name
+        w.name = f"{w.base}_r{w.restarts}"
+        self.node.destroy_client(w.client)
+        w.client = self.node.create_client(RunTrials, f"{w.name}/run_trials")
+        self.node.get_logger().warning(f"worker {old} is gone: starting {w.name}")
+        self._start(w)
+
+    def _kill(self, w: _Worker) -> None:
+        if w.process is not None and w.process.poll() is None:
+            try:
+                os.killpg(w.process.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            w.process.wait()
+
+    def close(self) -> None:
+        for w in self.workers:
+            if w.process is not None and w.process.poll() is None:
+                os.killpg(w.process.pid, signal.SIGINT)
+        for w in self.workers:
+            if w.process is not None:
+                try:
+                    w.process.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    self._kill(w)

@@ -1,0 +1,198 @@
+"""Whole experiments over ROS: `experiment` with spawned sim_node workers, recorded to MCAP.
+
+Runs use tests/data/tiny.yaml (8 robots, 3 s trials). Results are compared across worker
+counts, a kill -9 + resume, and a worker killed mid-run: all must end with the same
+individuals, the same fitness and the same set of trials.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+from rosproc import ROS2, ros_env
+
+from tol_evolution.reader import read_run
+
+pytestmark = pytest.mark.ros
+TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
+SEED = 3
+
+
+def experiment(domain: int, out: Path, mode: str, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([str(ROS2), "run", "tol_evolution", "experiment", "--preset", TINY,
+                             "--mode", mode, "--seed", str(SEED), "--out", str(out), *extra],
+                            env=ros_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def finish(proc: subprocess.Popen, timeout: float = 300) -> dict:
+    out, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, err[-3000:]
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def essence(run_dir: Path) -> dict:
+    """What must not depend on workers, kills or resumes: every individual and every trial,
+    without the worker names and wall times."""
+    run = read_run(run_dir)
+    inds = {i.id: (tuple(i.parents), i.generation, i.body_genome, i.brain_genome,
+                   i.inherited_fitness, i.learned_fitness, tuple(i.best_weights),
+                   tuple(i.descriptor_values)) for i in run.individuals}
+    trials = {}
+    for t in run.trials:
+        key = run.trial_key(t)
+        assert key not in trials, f"trial {key} recorded twice"
+        trials[key] = (t.fitness, tuple(t.weights), tuple((s.x, s.y) for s in t.result.path))
+    gens = [(g.generation, tuple(g.population), g.max_fitness) for g in run.generations]
+    return {"individuals": inds, "trials": trials, "generations": gens}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted learning run with two workers, and one with a single worker."""
+    from conftest import domain_lock
+
+    runs = {}
+    base = tmp_path_factory.mktemp("ref")
+    with domain_lock() as domain:
+        for workers in (2, 1):
+            out = base / f"w{workers}"
+            summary = finish(experiment(domain, out, "evolution_learning", "--workers",
+                                        str(workers)))
+            runs[workers] = (out, summary)
+    return runs
+
+
+def test_learning_run_over_two_workers_records_every_trial_individual_and_generation(reference):
+    out, summary = reference[2]
+    run = read_run(out)
+    assert not run.partial
+    assert run.config["mode"] == "evolution_learning" and run.config["seed"] == SEED
+    assert run.config["config"]["evolution"]["population"] == 4
+    assert "pybullet" in run.config["versions"]
+    assert summary["robots_built"] == 8 == len(run.individuals)
+    assert [g.generation for g in run.generations] == [0, 1, 2]
+    assert len(run.trials) == sum(i.trials for i in run.individuals) == summary["trials"]
+    assert {t.result.worker for t in run.trials} == {"/tol_worker_0/sim_node",
+                                                     "/tol_worker_1/sim_node"}
+    for ind in run.individuals:
+        assert ind.learned_fitness >= ind.inherited_fitness
+        assert ind.learning_delta == pytest.approx(ind.learned_fitness - ind.inherited_fitness)
+        assert list(ind.descriptor_names)[:7] == ["size", "bricks", "hinges", "proportion",
+                                                  "limbs", "symmetry", "branching"]
+        mine = [t for t in run.trials if t.robot_id == ind.id]
+        inherited = [t for t in mine if t.phase == "inherited"]
+        assert len(inherited) == 3 and {t.iteration for t in inherited} == {0}
+        assert len(mine) == ind.trials
+    gen2 = run.generations[-1]
+    assert gen2.robots_built == 8 and gen2.evaluations == sum(i.assessments
+                                                              for i in run.individuals)
+
+
+def test_bag_reads_with_the_independent_rosbags_reader(reference):
+    out, _ = reference[2]
+    with AnyReader([out / "bag"]) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        count = 0
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            count += 1
+            if conn.topic == "/trials":
+                assert len(msg.result.path) == 16  # 3 s every 0.2 s, first at t = 0
+        assert count == reader.message_count
+    assert topics == {"/config": "std_msgs/msg/String", "/trials": "tol_msgs/msg/TrialRecord",
+                      "/individuals": "tol_msgs/msg/Individual",
+                      "/generations": "tol_msgs/msg/GenerationSummary",
+                      "/events": "tol_msgs/msg/RunEvent"} or "/events" not in topics
+
+
+def test_same_seed_gives_the_same_run_with_one_or_two_workers(reference):
+    assert essence(reference[1][0]) == essence(reference[2][0])
+
+
+def test_evolution_only_run_assesses_each_inherited_brain_once(ros_domain, tmp_path):
+    out = tmp_path / "eo"
+    summary = finish(experiment(ros_domain, out, "evolution_only", "--workers", "2"))
+    run = read_run(out)
+    assert summary["evaluations"] == 8 and len(run.trials) == 8 * 3
+    assert all(t.phase == "inherited" for t in run.trials)
+    assert all(i.learned_fitness == i.inherited_fitness and i.learning_delta == 0
+               for i in run.individuals)
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for p in Path("/proc").iterdir():
+        if p.name.isdigit():
+            try:
+                if int((p / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    kids.append(int(p.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    return kids
+
+
+def _wait_for_trials(out: Path, proc: subprocess.Popen, n_bytes: int, timeout: float) -> None:
+    bag = out / "bag" / "bag_0.mcap"
+    end = time.monotonic() + timeout
+    while not (bag.exists() and bag.stat().st_size > n_bytes):
+        assert proc.poll() is None, proc.stderr.read()[-2000:]
+        assert time.monotonic() < end, "no trials recorded in time"
+        time.sleep(0.05)
+
+
+def test_kill_9_and_resume_ends_exactly_like_the_uninterrupted_run(ros_domain, tmp_path,
+                                                                   reference):
+    out = tmp_path / "killed"
+    proc = experiment(ros_domain, out, "evolution_learning", "--workers", "2")
+    _wait_for_trials(out, proc, 200, 120)  # the first chunk of trials landed
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    partial = read_run(out)
+    assert partial.partial and 0 < len(partial.trials) < len(read_run(reference[2][0]).trials)
+    summary = finish(experiment(ros_domain, out, "evolution_learning", "--workers", "2",
+                                "--resume"))
+    assert summary["trials_replayed"] > 0
+    assert essence(out) == essence(reference[2][0])
+    run = read_run(out)
+    assert any(e.kind == "resumed" for e in run.events)
+    # Resuming a finished run replays everything and records nothing new.
+    again = finish(experiment(ros_domain, out, "evolution_learning", "--workers", "1",
+                              "--resume"))
+    assert again["trials_replayed"] == summary["trials"]
+    assert essence(out) == essence(reference[2][0])
+
+
+def test_a_dead_worker_loses_no_trial(ros_domain, tmp_path, reference):
+    out = tmp_path / "dead"
+    proc = experiment(ros_domain, out, "evolution_learning", "--workers", "2")
+    _wait_for_trials(out, proc, 200, 120)  # the first chunk of trials landed
+    workers = _children(proc.pid)
+    assert len(workers) == 2, workers
+    os.kill(workers[1], signal.SIGKILL)
+    finish(proc)
+    run = read_run(out)
+    assert any(e.kind == "worker_failed" for e in run.events)
+    assert essence(out) == essence(reference[2][0])
+
+
+def test_refuses_a_bad_config_and_an_occupied_run_directory(ros_domain, tmp_path, reference):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("base: quick\nlearning:\n  population: 2\n")
+    out = subprocess.run([str(ROS2), "run", "tol_evolution", "experiment", "--preset", str(bad),
+                          "--mode", "evolution_learning", "--out", str(tmp_path / "y")],
+                         env=ros_env(ros_domain), capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "learning.population" in out.stderr
+    assert not (tmp_path / "y").exists()
+    out = subprocess.run([str(ROS2), "run", "tol_evolution", "experiment", "--preset", TINY,
+                          "--mode", "evolution_learning", "--seed", str(SEED),
+                          "--out", str(reference[2][0])],
+                         env=ros_env(ros_domain), capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--resume" in out.stderr

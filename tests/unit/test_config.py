@@ -1,0 +1,256 @@
+"""Unit tests for tol_evolution.config: presets, partial files, and errors naming the key."""
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from tol_controller.controller import ControllerSettings
+from tol_evolution.config import (
+    MODES,
+    NEAT_DEFAULTS,
+    ConfigError,
+    ExperimentConfig,
+    GenomeParams,
+    LearningParams,
+    TrialParams,
+    config_to_dict,
+    load_config,
+    validate_mode,
+)
+from tol_evolution.ea import EAParams
+from tol_evolution.fitness import FitnessParams
+from tol_sim.world import PhysicsSettings
+
+
+def test_paper_preset_has_the_papers_values():
+    cfg = load_config("paper")
+    assert cfg.name == "paper"
+    assert cfg.evolution == EAParams(population=100, offspring=50, generations=30, tournament=2,
+                                     crossover_prob=0.8, mutation_prob=0.8, survivors="paper")
+    assert cfg.learning == LearningParams(population=10, scaling=0.5, crossover=0.9,
+                                          neighbours=3, iterations=10, init_sigma=1.0,
+                                          lower=-1.0, upper=1.0)
+    assert cfg.trial == TrialParams(duration=50.0, target_directions_deg=(0.0, 120.0, 240.0),
+                                    target_distance=10.0)
+    assert cfg.physics_settings() == PhysicsSettings(physics_rate=240.0, solver_iterations=10,
+                                                     contact_threshold=0.002, friction=1.0)
+    assert cfg.controller_settings() == ControllerSettings(control_rate=8.0, integrator="rk4",
+                                                           steering_exponent=7.0)
+    assert cfg.fitness_params() == FitnessParams(omega=0.01, epsilon=1e-10, min_progress=0.10)
+    assert cfg.genome == GenomeParams(max_modules=10, choose="highest",
+                                      weight_range=(-1.0, 1.0), neat=NEAT_DEFAULTS)
+    assert dict(cfg.genome.neat) == {
+        "add_connection": 0.08, "add_node": 0.01, "weight_mutation": 0.90,
+        "activation_mutation": 0.03, "weight_sigma": 0.2, "weight_replace": 0.1,
+        "max_weight": 8.0, "start_mutations": 10}
+
+
+def test_paper_preset_equals_the_code_defaults():
+    from tol_evolution.cppn import NeatParams
+    from tol_evolution.revde import RevDEParams
+
+    cfg = load_config("paper")
+    assert cfg.evolution == EAParams()
+    assert cfg.learning == LearningParams()
+    assert RevDEParams(**dataclasses.asdict(cfg.learning)) == RevDEParams()
+    assert cfg.trial == TrialParams()
+    assert cfg.fitness_params() == FitnessParams()
+    assert cfg.genome == GenomeParams()
+    assert NeatParams(**cfg.genome.neat) == NeatParams()
+
+
+def test_paper_trial_counts():
+    cfg = load_config("paper")
+    assert cfg.evolution.robots_per_run == 1600
+    assert cfg.learning.assessments == 110
+    assert cfg.trials_per_run("evolution_only") == 1600 * 3
+    assert cfg.trials_per_run("evolution_learning") == 1600 * 110 * 3
+
+
+def test_quick_preset_is_the_paper_scaled_down():
+    cfg, paper = load_config("quick"), load_config("paper")
+    assert cfg.name == "quick"
+    assert (cfg.evolution.population, cfg.evolution.offspring,
+            cfg.evolution.generations) == (12, 6, 4)
+    assert (cfg.learning.population, cfg.learning.iterations) == (6, 4)
+    assert cfg.trial.duration == 20.0
+    assert cfg.fitness["min_progress"] == pytest.approx(0.10 * 20 / 50)
+    assert cfg.trials_per_run("evolution_only") == 36 * 3
+    assert cfg.trials_per_run("evolution_learning") == 36 * 30 * 3
+    # Everything else is the paper's.
+    assert cfg.physics == paper.physics and cfg.controller == paper.controller
+    assert cfg.genome == paper.genome
+    assert cfg.learning.scaling == paper.learning.scaling
+
+
+def test_resolved_settings_hold_every_field():
+    cfg = load_config("paper")
+    assert set(cfg.physics) == set(PhysicsSettings.__dataclass_fields__)
+    assert set(cfg.controller) == set(ControllerSettings.__dataclass_fields__)
+    assert set(cfg.fitness) == {"omega", "epsilon", "min_progress"}
+
+
+def test_config_to_dict_is_json_and_loads_back_equal():
+    for name in ("paper", "quick"):
+        cfg = load_config(name)
+        data = json.loads(json.dumps(config_to_dict(cfg)))
+        assert data["evolution"]["population"] == cfg.evolution.population
+        assert data["trial"]["target_directions_deg"] == [0.0, 120.0, 240.0]
+        assert load_config(data) == cfg
+
+
+def test_a_partial_file_starts_from_its_base(tmp_path: Path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text("base: quick\nevolution:\n  generations: 2\nphysics:\n  friction: 0.8\n")
+    cfg, quick = load_config(path), load_config("quick")
+    assert cfg.name == "tiny"
+    assert cfg.evolution.generations == 2
+    assert cfg.evolution.population == quick.evolution.population == 12
+    assert cfg.physics["friction"] == 0.8
+    assert cfg.physics["physics_rate"] == quick.physics["physics_rate"]
+    assert cfg.trial == quick.trial
+
+
+def test_a_file_without_base_starts_from_the_paper(tmp_path: Path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("name: longer\nevolution:\n  generations: 50\n")
+    cfg = load_config(str(path))
+    assert cfg.name == "longer"
+    assert cfg.evolution.generations == 50
+    assert cfg.evolution.population == 100
+
+
+def test_an_empty_file_is_the_paper(tmp_path: Path):
+    path = tmp_path / "empty.yaml"
+    path.write_text("")
+    assert load_config(path).evolution == load_config("paper").evolution
+
+
+def test_lists_are_replaced_whole(tmp_path: Path):
+    cfg = load_config("paper", {"trial": {"target_directions_deg": [90]}})
+    assert cfg.trial.target_directions_deg == (90.0,)
+    assert cfg.trials_per_run("evolution_only") == 1600
+
+
+def test_overrides_apply_on_top():
+    cfg = load_config("quick", {"learning": {"iterations": 2}, "name": "test"})
+    assert cfg.learning.iterations == 2 and cfg.learning.population == 6
+    assert cfg.name == "test"
+
+
+def test_exponent_notation_reads_as_a_number(tmp_path: Path):
+    path = tmp_path / "eps.yaml"
+    path.write_text("fitness:\n  epsilon: 1e-9\n")
+    assert load_config(path).fitness["epsilon"] == 1e-9
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    ({"evoluton": {}}, "unknown key evoluton (did you mean evolution?)"),
+    ({"evolution": {"populaton": 5}}, "unknown key evolution.populaton (did you mean "
+                                      "population?)"),
+    ({"genome": {"neat": {"add_nod": 0.1}}}, "unknown key genome.neat.add_nod (did you mean "
+                                             "add_node?)"),
+    ({"physics": {"frction": 0.5}}, "unknown key physics.frction (did you mean friction?)"),
+    ({"physics": {"gravity_vector": [0, 0, -9.81]}}, "unknown key physics.gravity_vector"),
+    ({"controller": {"rate": 8}}, "unknown key controller.rate"),
+    ({"learning": {"population": 2}}, "learning.population: must be an integer >= 3, got 2"),
+    ({"evolution": {"population": 10.5}}, "evolution.population: must be an integer"),
+    ({"evolution": {"mutation_prob": "high"}}, "evolution.mutation_prob: must be a probability"),
+    ({"evolution": {"crossover_prob": 1.2}}, "evolution.crossover_prob: must be a probability"),
+    ({"evolution": {"survivors": "best"}}, "evolution.survivors: unknown value 'best' "
+                                           "(expected paper or tournament)"),
+    ({"evolution": {"offspring": 150}}, "evolution.offspring: must be <= population (100)"),
+    ({"evolution": [1, 2]}, "evolution: must be a mapping, got list"),
+    ({"learning": {"neighbours": 0}}, "learning.neighbours: must be an integer >= 1"),
+    ({"learning": {"crossover": 0.0}}, "learning.crossover: must be in (0, 1]"),
+    ({"learning": {"iterations": -1}}, "learning.iterations: must be an integer >= 0"),
+    ({"learning": {"upper": -2.0}}, "learning.upper: must be > lower"),
+    ({"learning": {"scaling": 0}}, "learning.scaling: must be a finite number > 0"),
+    ({"trial": {"duration": -5}}, "trial.duration: must be a finite number > 0, got -5"),
+    ({"trial": {"target_directions_deg": []}}, "trial.target_directions_deg: must be a "
+                                               "non-empty list"),
+    ({"trial": {"target_directions_deg": [0, "north"]}}, "trial.target_directions_deg[1]: "),
+    ({"physics": {"friction": -1.0}}, "physics.friction: "),
+    ({"physics": {"solver_iterations": 2.5}}, "physics.solver_iterations: must be an integer"),
+    ({"physics": {"physics_rate": True}}, "physics.physics_rate: must be a finite number"),
+    ({"controller": {"integrator": "rk5"}}, "controller.integrator: "),
+    ({"controller": {"control_rate": 7.0}}, "physics.physics_rate, controller.control_rate: "
+                                            "the control period of 0.142857 s"),
+    ({"fitness": {"epsilon": 0}}, "fitness.epsilon: "),
+    ({"fitness": {"omega": "small"}}, "fitness.omega: must be a finite number"),
+    ({"genome": {"choose": "middle"}}, "genome.choose: unknown value 'middle'"),
+    ({"genome": {"max_modules": 0}}, "genome.max_modules: must be an integer >= 1"),
+    ({"genome": {"weight_range": [1, -1]}}, "genome.weight_range: low must be < high"),
+    ({"genome": {"neat": {"add_node": 1.5}}}, "genome.neat.add_node: must be a probability"),
+    ({"genome": {"neat": {"start_mutations": 2.5}}}, "genome.neat.start_mutations: must be an "
+                                                     "integer >= 0"),
+    ({"genome": {"neat": {"max_weight": -8}}}, "genome.neat.max_weight: must be a finite "
+                                               "number > 0"),
+    ({"name": ""}, "name: must be a non-empty string"),
+])
+def test_bad_values_are_refused_naming_the_key_path(overrides: dict, message: str):
+    with pytest.raises(ConfigError) as err:
+        load_config("paper", overrides)
+    assert str(err.value).startswith(message)
+
+
+def test_a_bad_value_in_a_file_is_refused_before_anything_runs(tmp_path: Path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("base: quick\nlearning:\n  population: 2\n")
+    with pytest.raises(ConfigError, match=r"^learning\.population: must be an integer >= 3"):
+        load_config(path)
+
+
+def test_an_unknown_base_is_refused_with_a_suggestion(tmp_path: Path):
+    path = tmp_path / "based.yaml"
+    path.write_text("base: quik\n")
+    with pytest.raises(ConfigError, match=r"base: unknown preset 'quik'.*did you mean quick"):
+        load_config(path)
+
+
+def test_an_unknown_preset_or_missing_file_is_refused():
+    with pytest.raises(ConfigError, match=r"no preset or file 'papr'.*did you mean paper"):
+        load_config("papr")
+    with pytest.raises(ConfigError, match="no preset or file"):
+        load_config("/nonexistent/experiment.yaml")
+
+
+def test_a_file_that_is_not_a_mapping_is_refused(tmp_path: Path):
+    path = tmp_path / "list.yaml"
+    path.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="must be a mapping of sections"):
+        load_config(path)
+    path.write_text("evolution: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(path)
+
+
+def test_config_errors_are_value_errors():
+    assert issubclass(ConfigError, ValueError)
+
+
+def test_modes_are_evolution_only_and_evolution_learning():
+    assert MODES == ("evolution_only", "evolution_learning")
+    for mode in MODES:
+        assert validate_mode(mode) == mode
+
+
+def test_a_bad_mode_is_refused_naming_the_valid_ones():
+    with pytest.raises(ConfigError, match="unknown mode 'learning' "
+                                          r"\(expected evolution_only or evolution_learning\)"):
+        validate_mode("learning")
+    with pytest.raises(ConfigError, match=r"lamarckian.*future work"):
+        validate_mode("lamarckian")
+    with pytest.raises(ConfigError, match="unknown mode"):
+        load_config("quick").trials_per_run("darwinian")
+
+
+def test_experiment_config_is_immutable():
+    cfg = load_config("quick")
+    assert isinstance(cfg, ExperimentConfig)
+    with pytest.raises(AttributeError):
+        cfg.name = "other"
+    with pytest.raises(TypeError):
+        cfg.physics["friction"] = 0.1
