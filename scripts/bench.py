@@ -163,6 +163,48 @@ def rates(args) -> None:
                   f"{ref:g} Hz: beta {rho_b:.2f}, L {rho_l:.2f}")
 
 
+def orchestration(args) -> None:
+    """Trials per second of a whole (short) experiment: in-process vs 1 and 2 ROS workers."""
+    import json
+    import tempfile
+
+    overrides = {"evolution": {"generations": args.generations}}
+    from tol_evolution.config import load_config
+
+    cfg = load_config(args.preset, overrides)
+    cfg_file = Path(tempfile.mkdtemp()) / "bench.yaml"
+    import yaml
+
+    from tol_evolution.config import config_to_dict
+
+    cfg_file.write_text(yaml.safe_dump(config_to_dict(cfg)))
+    print(f"orchestration: preset {args.preset} with {args.generations} offspring generations, "
+          f"mode {args.mode}, seed 1 ({cfg.trials_per_run(args.mode)} trials at most)")
+    ros2 = Path(__file__).resolve().parent / "bin" / "ros2"
+    rows = {}
+    for label, extra in (("in-process", ["--in-process"]), ("1 worker", ["--workers", "1"]),
+                         ("2 workers", ["--workers", "2"])):
+        out = Path(tempfile.mkdtemp()) / "run"
+        t0 = time.perf_counter()
+        proc = subprocess.run([str(ros2), "run", "tol_evolution", "experiment", "--preset",
+                               str(cfg_file), "--mode", args.mode, "--seed", "1", "--out",
+                               str(out), *extra], capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if proc.returncode:
+            raise SystemExit(proc.stderr[-2000:])
+        summary = json.loads(proc.stdout.strip().splitlines()[-1])
+        rows[label] = (wall, summary["trials"], summary["wall_time"])
+    base_rate = rows["in-process"][1] / rows["in-process"][2]
+    for label, (wall, trials, run_wall) in rows.items():
+        rate = trials / run_wall
+        print(f"  {label:10}: {trials} trials in {run_wall:6.1f} s ({rate:5.1f} trials/s, "
+              f"{rate / base_rate:4.2f}x in-process; {wall:5.1f} s with start-up)")
+    one = rows["1 worker"][2]
+    inproc = rows["in-process"][2]
+    print(f"  orchestration overhead, 1 worker vs in-process: {(one - inproc) / inproc:+.1%}; "
+          f"speed-up 2 workers vs 1: {one / rows['2 workers'][2]:.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="Trial speed and physics-rate benchmarks")
     ap.add_argument("--robots", nargs="+", default=list(ROBOTS))
@@ -171,8 +213,15 @@ def main() -> None:
     ap.add_argument("--solver-iterations", type=int, default=PhysicsSettings.solver_iterations)
     ap.add_argument("--rates", type=float, nargs="+", help="run the physics-rate check instead")
     ap.add_argument("--brains", type=int, default=12)
+    ap.add_argument("--orchestration", action="store_true",
+                    help="trials/s of a short experiment: in-process, 1 and 2 ROS workers")
+    ap.add_argument("--preset", default="quick")
+    ap.add_argument("--mode", default="evolution_learning")
+    ap.add_argument("--generations", type=int, default=1)
     args = ap.parse_args()
-    if args.rates:
+    if args.orchestration:
+        orchestration(args)
+    elif args.rates:
         rates(args)
     else:
         speed(args)

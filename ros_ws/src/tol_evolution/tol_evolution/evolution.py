@@ -255,9 +255,13 @@ class EvolutionRun:
             self._event(writer, kind, worker, robot, detail)
             self.log(f"{kind}: {worker}: {detail}")
 
+        def report() -> None:
+            p.trials_done, p.replayed = scheduler.trials_done, scheduler.trials_replayed
+            self.log(p.line())
+
         scheduler = Scheduler(self.backend, self.fitness,
                               lambda scores: self._record_trials(writer, scores), on_event,
-                              self.cache, progress=lambda: self.log(p.line()))
+                              self.cache, progress=report)
         try:
             while not ea.done:
                 candidates = ea.ask()
