@@ -44,7 +44,7 @@ from tol_evolution.fitness import FitnessParams
 from tol_evolution.reader import read_run
 from tol_evolution.recorder import BagWriter, bag_files, repair
 from tol_evolution.revde import RevDEkNN, RevDEParams
-from tol_sim.trial import TrialOutcome
+from tol_sim.trial import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
 from tol_sim.world import PhysicsSettings
 
 _RNG_LEARN = 1
@@ -112,7 +112,7 @@ class Genomes:
 class EvolutionRun:
     def __init__(self, config: ExperimentConfig, mode: str, seed: int, out_dir: str | Path,
                  backend: Backend, resume: bool = False,
-                 log: Callable[[str], None] = print) -> None:
+                 log: Callable[[str], None] = print, brains_per_request: int = 1) -> None:
         validate_mode(mode)
         if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
             raise RunError(f"seed must be a non-negative integer, got {seed!r}")
@@ -120,6 +120,7 @@ class EvolutionRun:
         self.learn = mode == "evolution_learning"
         self.out = Path(out_dir)
         self.backend, self.resume, self.log = backend, resume, log
+        self.brains_per_request = brains_per_request
         self.neat = neat_of(config)
         self.fitness = fitness_of(config)
         self.revde = revde_of(config)
@@ -186,11 +187,18 @@ class EvolutionRun:
         return writer
 
     def _load_cache(self, run: Any) -> None:
+        statuses = {0: STATUS_OK, 1: STATUS_UNSTABLE, 2: STATUS_INVALID}
         for t in run.trials:
+            r = t.result
+            path = np.array([(p.t, p.x, p.y, p.heading) for p in r.path],
+                            dtype=float).reshape(-1, 4)
+            # The whole outcome comes back (status and error included): a replayed body that
+            # could not be simulated must stop learning exactly where the original run did.
+            outcome = TrialOutcome(path, (r.target.x, r.target.y), statuses[r.status], r.error,
+                                   r.sample_period, r.sim_time, r.wall_time,
+                                   {"worker": r.worker})
             s = TrialScore(t.robot_id, t.generation, t.phase, t.iteration, t.candidate,
-                           t.target_index, t.target_direction, np.asarray(t.weights),
-                           TrialOutcome(np.zeros((0, 4)), (t.result.target.x,
-                                                           t.result.target.y)),
+                           t.target_index, t.target_direction, np.asarray(t.weights), outcome,
                            t.beta, t.alpha, t.theta, t.gamma, t.fitness)
             self.cache[s.key] = s
         self.recorded_individuals = {int(i.id) for i in run.individuals}
@@ -261,7 +269,8 @@ class EvolutionRun:
 
         scheduler = Scheduler(self.backend, self.fitness,
                               lambda scores: self._record_trials(writer, scores), on_event,
-                              self.cache, progress=report)
+                              self.cache, progress=report,
+                              brains_per_request=self.brains_per_request)
         try:
             while not ea.done:
                 candidates = ea.ask()

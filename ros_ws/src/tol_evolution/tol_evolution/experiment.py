@@ -21,7 +21,7 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable, Generator, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -47,10 +47,13 @@ class Batch:
     targets: list[tuple[float, float]]
     directions: list[float]          # radians, one per target
     duration: float
+    first_brain: int = 0             # a part of a batch: index of its first brain
 
     @property
     def label(self) -> str:
-        return f"robot-{self.robot_id}/iter-{self.iteration}"
+        part = (f"/brains-{self.first_brain}-{self.first_brain + len(self.brains) - 1}"
+                if self.first_brain or len(self.brains) > 1 else "")
+        return f"robot-{self.robot_id}/iter-{self.iteration}{part}"
 
     @property
     def size(self) -> int:
@@ -193,8 +196,12 @@ class Scheduler:
                  on_scores: Callable[[list[TrialScore]], None],
                  on_event: Callable[[str, str, int | None, str], None],
                  cache: dict[tuple, TrialScore] | None = None,
-                 max_retries: int = 5, progress: Callable[[], None] | None = None) -> None:
+                 max_retries: int = 5, progress: Callable[[], None] | None = None,
+                 brains_per_request: int | None = None) -> None:
         self.backend, self.fitness = backend, fitness
+        # Splitting a batch into requests of a few brains lets several workers share one
+        # robot's learning iteration (the robots of a generation finish unevenly).
+        self.brains_per_request = brains_per_request
         self.on_scores, self.on_event = on_scores, on_event
         self.cache = cache or {}
         self.max_retries = max_retries
@@ -212,12 +219,22 @@ class Scheduler:
             return [self.cache[k] for k in keys]
         return None
 
+    def _parts(self, batch: Batch) -> list[Batch]:
+        step = self.brains_per_request or len(batch.brains)
+        if step >= len(batch.brains):
+            return [batch]
+        return [replace(batch, brains=batch.brains[k:k + step], first_brain=k)
+                for k in range(0, len(batch.brains), step)]
+
     def run(self, tasks: dict[int, RobotTask]) -> dict[int, RobotResult]:
         results: dict[int, RobotResult] = {}
-        queue: deque[tuple[int, Batch]] = deque()
-        attempts: dict[int, int] = {}
+        queue: deque[tuple[int, Batch]] = deque()      # (batch id, part)
+        attempts: dict[tuple[int, int], int] = {}
         in_flight: dict[int, tuple[int, Batch]] = {}
+        # batch id -> [robot, whole batch, outcomes (None until its part is back), parts left]
+        open_batches: dict[int, list[Any]] = {}
         tickets = iter(range(1 << 62))
+        batch_ids = iter(range(1 << 62))
 
         def advance(robot: int, scores: list[TrialScore] | None) -> None:
             task = tasks[robot]
@@ -229,7 +246,10 @@ class Scheduler:
                     return
                 cached = self._cached(batch)
                 if cached is None:
-                    queue.append((robot, batch))
+                    bid = next(batch_ids)
+                    parts = self._parts(batch)
+                    open_batches[bid] = [robot, batch, [None] * batch.size, len(parts)]
+                    queue.extend((bid, part) for part in parts)
                     return
                 self.trials_done += len(cached)
                 self.trials_replayed += len(cached)
@@ -240,22 +260,32 @@ class Scheduler:
         last_progress = time.monotonic()
         while queue or in_flight:
             while queue and self.backend.free() > 0:
-                robot, batch = queue.popleft()
+                bid, part = queue.popleft()
                 ticket = next(tickets)
-                in_flight[ticket] = (robot, batch)
-                self.backend.submit(ticket, batch)
+                in_flight[ticket] = (bid, part)
+                self.backend.submit(ticket, part)
             for ticket, outcome, worker in self.backend.poll(0.05):
-                robot, batch = in_flight.pop(ticket)
+                bid, part = in_flight.pop(ticket)
+                robot, batch, outs, left = open_batches[bid]
                 if isinstance(outcome, Exception):
-                    n = attempts.get(id(batch), 0) + 1
-                    attempts[id(batch)] = n
+                    key = (bid, part.first_brain)
+                    attempts[key] = n = attempts.get(key, 0) + 1
                     self.on_event("worker_failed", worker, robot,
-                                  f"{batch.label}: {outcome} (attempt {n})")
+                                  f"{part.label}: {outcome} (attempt {n})")
                     if n > self.max_retries:
-                        raise RuntimeError(f"{batch.label} failed {n} times; last: {outcome}")
-                    queue.appendleft((robot, batch))
+                        raise RuntimeError(f"{part.label} failed {n} times; last: {outcome}")
+                    queue.appendleft((bid, part))
                     continue
-                scores = score_batch(batch, outcome, self.fitness)
+                if len(outcome) != part.size:
+                    raise RuntimeError(f"{part.label}: {len(outcome)} outcomes for "
+                                       f"{part.size} trials")
+                start = part.first_brain * len(batch.targets)
+                outs[start:start + part.size] = outcome
+                open_batches[bid][3] = left = left - 1
+                if left:
+                    continue
+                del open_batches[bid]
+                scores = score_batch(batch, outs, self.fitness)
                 # A batch cut in two by a kill is run again whole; record only its new trials.
                 self.on_scores([s for s in scores if s.key not in self.cache])
                 self.trials_done += len(scores)
