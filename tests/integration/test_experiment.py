@@ -125,6 +125,14 @@ def test_evolution_only_run_assesses_each_inherited_brain_once(ros_domain, tmp_p
     assert all(t.phase == "inherited" for t in run.trials)
     assert all(i.learned_fitness == i.inherited_fitness and i.learning_delta == 0
                for i in run.individuals)
+    # evolution_node, configured by ROS parameters, runs the same experiment.
+    node_out = tmp_path / "eo-node"
+    node = subprocess.run([str(ROS2), "run", "tol_evolution", "evolution_node", "--ros-args",
+                           "-p", f"preset:={TINY}", "-p", "mode:=evolution_only",
+                           "-p", f"seed:={SEED}", "-p", "workers:=1", "-p", f"out:={node_out}"],
+                          env=ros_env(ros_domain), capture_output=True, text=True, timeout=300)
+    assert node.returncode == 0, node.stderr[-2000:]
+    assert essence(node_out) == essence(out)
 
 
 def _children(pid: int) -> list[int]:

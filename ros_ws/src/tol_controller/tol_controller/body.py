@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -280,6 +280,39 @@ def _finish(name: str, modules: list[Module]) -> Body:
             if sum(abs(p - q) for p, q in zip(a.cell, b.cell)) <= NEIGHBOUR_DISTANCE:
                 pairs.append((a.index, b.index))
     return Body(name, tuple(modules), tuple(joints), tuple(pairs))
+
+
+def tree_from_modules(modules: Sequence[Mapping[str, Any] | Any]) -> dict[str, Any]:
+    """The nested tree of a body flattened breadth-first (each module names its parent by
+    index; the core first with parent -1), as in tol_msgs/Body. Accepts mappings or objects
+    with parent/face/type/rotation fields; parse_body validates the result."""
+
+    def get(m: Any, key: str) -> Any:
+        return m[key] if isinstance(m, Mapping) else getattr(m, key)
+
+    if not modules:
+        raise BodyError("modules", "a flattened body needs at least the core")
+    nodes: list[dict[str, Any]] = []
+    for k, m in enumerate(modules):
+        where = f"modules[{k}]"
+        node: dict[str, Any] = {"type": get(m, "type"), "children": {}}
+        parent = int(get(m, "parent"))
+        if k == 0:
+            if parent != -1 or node["type"] != CORE:
+                raise BodyError(where, "modules[0] must be the core with parent -1")
+        else:
+            node["rotation"] = int(get(m, "rotation"))
+            if not 0 <= parent < k:
+                raise BodyError(f"{where}.parent", f"parent {parent} must be the index of an "
+                                                   f"earlier module (0..{k - 1})")
+            siblings = nodes[parent]["children"]
+            face = get(m, "face")
+            if face in siblings:
+                raise BodyError(f"{where}.face", f"face {face!r} of modules[{parent}] is "
+                                                 f"used twice")
+            siblings[face] = node
+        nodes.append(node)
+    return nodes[0]
 
 
 def read_structured_file(path: str | Path, what: str) -> Any:

@@ -6,15 +6,13 @@ parses it with body.parse_body, so a message is validated exactly like a file.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
 from tol_msgs.msg import Body as BodyMsg
 from tol_msgs.msg import Brain as BrainMsg
 from tol_msgs.msg import Module as ModuleMsg
 
-from tol_controller.body import CORE, Body, BodyError, parse_body
+from tol_controller.body import Body, parse_body, tree_from_modules
 from tol_controller.brain import Brain, BrainError
 
 
@@ -37,27 +35,7 @@ def body_to_msg(body: Body) -> BodyMsg:
 
 def body_from_msg(msg: BodyMsg) -> Body:
     """Rebuild and validate a body; BodyError names the offending module (modules[k])."""
-    if not msg.modules:
-        raise BodyError("modules", "a body message needs at least the core")
-    nodes: list[dict[str, Any]] = []
-    for k, m in enumerate(msg.modules):
-        where = f"modules[{k}]"
-        node: dict[str, Any] = {"type": m.type, "children": {}}
-        if k == 0:
-            if m.parent != -1 or m.type != CORE:
-                raise BodyError(where, "modules[0] must be the core with parent -1")
-        else:
-            node["rotation"] = int(m.rotation)
-            if not 0 <= m.parent < k:
-                raise BodyError(f"{where}.parent", f"parent {m.parent} must be the index of an "
-                                                   f"earlier module (0..{k - 1})")
-            siblings = nodes[m.parent]["children"]
-            if m.face in siblings:
-                raise BodyError(f"{where}.face", f"face {m.face!r} of modules[{m.parent}] is "
-                                                 f"used twice")
-            siblings[m.face] = node
-        nodes.append(node)
-    return parse_body(nodes[0], name=msg.name)
+    return parse_body(tree_from_modules(msg.modules), name=msg.name)
 
 
 def brain_to_msg(brain: Brain) -> BrainMsg:

@@ -1,0 +1,214 @@
+"""Runs as analysis data: one RunData per run directory, built from its bag (reader.py).
+
+    runs = load_runs(["runs/2026-12-13T0100"])        # finds every run below the paths
+    by_mode = group_by_mode(runs)                      # {"evolution_only": [...], ...}
+    gen = runs[0].generation_table()                   # per generation: mean/max fitness, ...
+
+Everything the figures and the report need is computed here once, in plain numpy: per
+generation the population's fitness, descriptors, learning delta and displacement velocity;
+per robot its best brain's trials (paths toward each target). A run that stopped early
+(partial bag, fewer generations than configured) is loaded as far as it goes and says so.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tol_controller.body import Body, parse_body, tree_from_modules
+from tol_evolution.reader import read_run
+from tol_evolution.recorder import BagError, bag_files
+
+MODES = ("evolution_only", "evolution_learning")
+MODE_LABELS = {"evolution_only": "Evolution Only", "evolution_learning": "Evolution + Learning"}
+DESCRIPTORS = ("size", "bricks", "hinges", "proportion", "limbs", "symmetry", "branching")
+
+
+class AnalysisError(RuntimeError):
+    """Nothing to analyse where the user pointed (the message says what was looked for)."""
+
+
+@dataclass
+class Robot:
+    id: int
+    generation: int
+    parents: tuple[int, ...]
+    inherited_fitness: float
+    learned_fitness: float
+    learning_delta: float
+    assessments: int
+    descriptors: dict[str, float]
+    body: dict[str, Any]              # {"name", "modules": [{parent, face, type, rotation}]}
+    failure: str = ""
+    # The trials of the brain whose fitness counts (best learned / inherited), per target:
+    # (direction in radians, path array of rows t, x, y, heading).
+    best_trials: list[tuple[float, np.ndarray]] = field(default_factory=list)
+
+    @property
+    def fitness(self) -> float:
+        return self.learned_fitness
+
+    def to_body(self) -> Body:
+        """The robot's body (for pictures, re-simulation, describe)."""
+        return parse_body(tree_from_modules(self.body["modules"]), name=self.body["name"])
+
+    @property
+    def velocity(self) -> float:
+        """Mean displacement velocity (|end - start| / time, m/s) of its best brain's trials."""
+        v = [math.hypot(*(p[-1, 1:3] - p[0, 1:3])) / p[-1, 0] for _, p in self.best_trials
+             if len(p) >= 2 and p[-1, 0] > 0]
+        return float(np.mean(v)) if v else float("nan")
+
+
+@dataclass
+class Generation:
+    generation: int
+    population: list[int]
+    mean_fitness: float
+    max_fitness: float
+    robots_built: int
+    evaluations: int
+    trials: int
+
+
+@dataclass
+class RunData:
+    path: Path
+    mode: str
+    seed: int
+    config: dict[str, Any]
+    robots: dict[int, Robot]
+    generations: list[Generation]
+    partial: bool
+    events: list[str]
+
+    @property
+    def label(self) -> str:
+        return f"{MODE_LABELS.get(self.mode, self.mode)} seed {self.seed}"
+
+    @property
+    def planned_generations(self) -> int:
+        return int(self.config.get("evolution", {}).get("generations", -1))
+
+    @property
+    def complete(self) -> bool:
+        return (not self.partial and bool(self.generations)
+                and self.generations[-1].generation == self.planned_generations)
+
+    def population(self, generation: Generation) -> list[Robot]:
+        return [self.robots[i] for i in generation.population if i in self.robots]
+
+    def generation_table(self) -> dict[str, np.ndarray]:
+        """Per generation (rows in order): generation, robots_built, evaluations, mean/max
+        fitness, mean learning delta, mean/max velocity, and each descriptor's mean."""
+        cols: dict[str, list[float]] = {k: [] for k in (
+            "generation", "robots_built", "evaluations", "mean_fitness", "max_fitness",
+            "mean_delta", "mean_velocity", "max_velocity", *DESCRIPTORS)}
+        for g in self.generations:
+            pop = self.population(g)
+            cols["generation"].append(g.generation)
+            cols["robots_built"].append(g.robots_built)
+            cols["evaluations"].append(g.evaluations)
+            cols["mean_fitness"].append(g.mean_fitness)
+            cols["max_fitness"].append(g.max_fitness)
+            cols["mean_delta"].append(_mean([r.learning_delta for r in pop]))
+            vel = [r.velocity for r in pop if math.isfinite(r.velocity)]
+            cols["mean_velocity"].append(_mean(vel))
+            cols["max_velocity"].append(max(vel) if vel else float("nan"))
+            for d in DESCRIPTORS:
+                cols[d].append(_mean([r.descriptors.get(d, float("nan")) for r in pop]))
+        return {k: np.array(v, dtype=float) for k, v in cols.items()}
+
+    def final_population(self) -> list[Robot]:
+        return self.population(self.generations[-1]) if self.generations else []
+
+    def best(self, n: int = 1) -> list[Robot]:
+        """The n fittest robots of the last generation (ties: lower id)."""
+        return sorted(self.final_population(), key=lambda r: (-r.fitness, r.id))[:n]
+
+
+def _mean(values: Iterable[float]) -> float:
+    v = [x for x in values if x is not None and math.isfinite(x)]
+    return float(np.mean(v)) if v else float("nan")
+
+
+def find_run_dirs(paths: Iterable[str | Path]) -> list[Path]:
+    """Run directories (holding bag/bag_0.mcap) at or below the given paths, or bag dirs."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if not p.exists():
+            raise AnalysisError(f"{p} does not exist")
+        candidates = [p] if (p / "bag").is_dir() or bag_files(p) else []
+        candidates += sorted(q.parent.parent for q in p.glob("**/bag/bag_0.mcap")
+                             if q.parent.parent != p)
+        for c in candidates:
+            if c not in found:
+                found.append(c)
+    return found
+
+
+def load_run(path: str | Path) -> RunData:
+    rec = read_run(path)
+    meta = rec.config or {}
+    run_file = Path(path) / "run.json"
+    if not meta and run_file.exists():
+        meta = json.loads(run_file.read_text())
+    mode, seed = meta.get("mode", "unknown"), int(meta.get("seed", -1))
+    config = meta.get("config", {})
+    best_w = {int(i.id): tuple(i.best_weights) for i in rec.individuals}
+    trials: dict[int, dict[tuple, list[tuple[int, float, np.ndarray]]]] = {}
+    for t in rec.trials:
+        rid = int(t.robot_id)
+        if rid not in best_w or tuple(t.weights) != best_w[rid]:
+            continue
+        path_arr = np.array([(s.t, s.x, s.y, s.heading) for s in t.result.path],
+                            dtype=float).reshape(-1, 4)
+        trials.setdefault(rid, {}).setdefault((t.iteration, t.candidate), []).append(
+            (int(t.target_index), float(t.target_direction), path_arr))
+    robots = {}
+    for i in rec.individuals:
+        rid = int(i.id)
+        groups = trials.get(rid, {})
+        # The same weights may be assessed twice (a clipped perturbation); take the first.
+        first = groups[min(groups)] if groups else []
+        robots[rid] = Robot(
+            rid, int(i.generation), tuple(int(p) for p in i.parents),
+            float(i.inherited_fitness), float(i.learned_fitness), float(i.learning_delta),
+            int(i.assessments), dict(zip(i.descriptor_names, map(float, i.descriptor_values))),
+            {"name": i.body.name, "modules": [{"parent": m.parent, "face": m.face,
+                                               "type": m.type, "rotation": m.rotation}
+                                              for m in i.body.modules]},
+            i.failure, [(d, p) for _, d, p in sorted(first, key=lambda x: x[0])])
+    gens = [Generation(int(g.generation), [int(x) for x in g.population], float(g.mean_fitness),
+                       float(g.max_fitness), int(g.robots_built), int(g.evaluations),
+                       int(g.trials)) for g in rec.generations]
+    gens.sort(key=lambda g: g.generation)
+    return RunData(Path(path), mode, seed, config, robots, gens, rec.partial,
+                   [f"{e.kind}: {e.detail}" for e in rec.events])
+
+
+def load_runs(paths: Iterable[str | Path]) -> list[RunData]:
+    dirs = find_run_dirs(paths)
+    if not dirs:
+        raise AnalysisError(f"no runs in {', '.join(map(str, paths))}: expected run "
+                            f"directories holding bag/bag_0.mcap (made by `experiment`)")
+    runs = []
+    for d in dirs:
+        try:
+            runs.append(load_run(d))
+        except BagError as exc:
+            raise AnalysisError(f"{d}: {exc}") from None
+    return runs
+
+
+def group_by_mode(runs: list[RunData]) -> dict[str, list[RunData]]:
+    out: dict[str, list[RunData]] = {}
+    for r in sorted(runs, key=lambda r: (r.mode, r.seed, str(r.path))):
+        out.setdefault(r.mode, []).append(r)
+    return out
