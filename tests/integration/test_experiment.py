@@ -80,8 +80,9 @@ def test_learning_run_over_two_workers_records_every_trial_individual_and_genera
     assert summary["robots_built"] == 8 == len(run.individuals)
     assert [g.generation for g in run.generations] == [0, 1, 2]
     assert len(run.trials) == sum(i.trials for i in run.individuals) == summary["trials"]
-    assert {t.result.worker for t in run.trials} == {"/tol_worker_0/sim_node",
-                                                     "/tol_worker_1/sim_node"}
+    workers = {t.result.worker for t in run.trials}
+    assert len(workers) == 2 and all(w.startswith("/tol_worker_") and w.endswith("/sim_node")
+                                     for w in workers), workers
     for ind in run.individuals:
         assert ind.learned_fitness >= ind.inherited_fitness
         assert ind.learning_delta == pytest.approx(ind.learned_fitness - ind.inherited_fitness)

@@ -28,6 +28,8 @@ setup(
             'describe = tol_evolution.descriptors:main',
             'experiment = tol_evolution.evolution_node:main',
             'evolution_node = tol_evolution.evolution_node:node_main',
+            'analyze = tol_evolution.analyze:main',
+            'main_job = tol_evolution.main_job:main',
         ],
     },
 )

@@ -2,7 +2,7 @@
 an idle ``sim_node`` (service ``run_trials``) and keeps every worker busy.
 
 Workers are either started here (``spawn``: ``sim_node`` processes in namespaces
-``/tol_worker_<k>`` with ``live:=false``) or discovered on the ROS graph (any node serving a
+``/tol_worker_<pid>_<k>`` with ``live:=false``) or discovered on the ROS graph (any node serving a
 tol_msgs/srv/RunTrials service in the domain: other machines included -- DDS is the
 distributed layer). A batch whose worker dies, times out or answers with an error goes back to
 the Scheduler, which sends it to another worker and records the failure; a worker that was
@@ -77,14 +77,18 @@ def _die_with_parent() -> None:
 
 
 @dataclass
+class _Call:
+    future: object
+    deadline: float
+    batch: Batch
+
+
+@dataclass
 class _Worker:
     name: str                      # namespace, e.g. /tol_worker_0
     client: object
     process: subprocess.Popen | None = None
-    busy: int | None = None        # ticket in flight
-    future: object = None
-    deadline: float = 0.0
-    batch: Batch | None = None
+    calls: dict = field(default_factory=dict)   # ticket -> _Call, requests in flight
     ready: bool = False
     restarts: int = 0
     params: list[str] = field(default_factory=list)
@@ -98,8 +102,11 @@ class RosWorkers:
     """Backend over sim_node workers. ``node`` is spun by ``poll``."""
 
     def __init__(self, node: Node, seconds_per_sim_second: float = 0.05,
-                 min_timeout: float = 60.0) -> None:
+                 min_timeout: float = 60.0, depth: int = 2) -> None:
         self.node = node
+        # Requests in flight per worker: with 2, a worker starts its next batch while the
+        # experiment is still scoring and recording the last one.
+        self.depth = depth
         self.workers: list[_Worker] = []
         self.seconds_per_sim_second = seconds_per_sim_second
         self.min_timeout = min_timeout
@@ -107,10 +114,13 @@ class RosWorkers:
         self.log_dir: str | os.PathLike | None = None
 
     # -- pool -------------------------------------------------------------------------
-    def spawn(self, count: int, params: list[str], prefix: str = "/tol_worker",
+    def spawn(self, count: int, params: list[str], prefix: str | None = None,
               log_dir: str | os.PathLike | None = None) -> None:
-        """Start ``count`` sim_node workers; their output goes to LOG_DIR/<name>.log."""
+        """Start ``count`` sim_node workers named PREFIX_<k> (default /tol_worker_<pid>, so
+        two experiments in one ROS domain never share workers); their output goes to
+        LOG_DIR/<name>.log."""
         self.log_dir = log_dir
+        prefix = prefix or f"/tol_worker_{os.getpid()}"
         for k in range(count):
             name = f"{prefix}_{k}"
             w = _Worker(name, self.node.create_client(RunTrials, f"{name}/run_trials"),
@@ -169,7 +179,7 @@ class RosWorkers:
 
     # -- Backend ----------------------------------------------------------------------
     def free(self) -> int:
-        return sum(1 for w in self.workers if w.busy is None and self._usable(w))
+        return sum(self.depth - len(w.calls) for w in self.workers if self._usable(w))
 
     def _usable(self, w: _Worker) -> bool:
         if w.process is not None and w.process.poll() is not None:
@@ -179,17 +189,19 @@ class RosWorkers:
         return w.ready
 
     def submit(self, ticket: int, batch: Batch) -> None:
-        w = next(w for w in self.workers if w.busy is None and self._usable(w))
-        w.busy, w.batch = ticket, batch
-        w.future = w.client.call_async(batch_request(batch))
-        w.deadline = time.monotonic() + max(
-            self.min_timeout, batch.size * batch.duration * self.seconds_per_sim_second * 10)
+        w = min((w for w in self.workers if self._usable(w) and len(w.calls) < self.depth),
+                key=lambda w: len(w.calls))
+        timeout = max(self.min_timeout,
+                      batch.size * batch.duration * self.seconds_per_sim_second * 10)
+        # A queued request waits for the ones before it on that worker.
+        w.calls[ticket] = _Call(w.client.call_async(batch_request(batch)),
+                                time.monotonic() + timeout * (len(w.calls) + 1), batch)
 
-    def _fail(self, w: _Worker, error: Exception) -> None:
-        self._done.append((w.busy, error, w.name))
-        if w.future is not None:
-            w.future.cancel()
-        w.busy, w.future, w.batch = None, None, None
+    def _fail_all(self, w: _Worker, error: Exception) -> None:
+        for ticket, call in w.calls.items():
+            call.future.cancel()
+            self._done.append((ticket, error, w.name))
+        w.calls.clear()
 
     def poll(self, timeout: float) -> list[tuple[int, list[TrialOutcome] | Exception, str]]:
         from rclpy import spin_once
@@ -197,24 +209,24 @@ class RosWorkers:
         spin_once(self.node, timeout_sec=timeout)
         now = time.monotonic()
         for w in self.workers:
-            dead = w.process is not None and w.process.poll() is not None
-            if w.busy is not None:
-                if w.future.done():
+            for ticket, call in list(w.calls.items()):
+                if call.future.done():
+                    del w.calls[ticket]
                     try:
-                        outs = outcomes_from(w.batch, w.future.result())
-                        self._done.append((w.busy, outs, w.name))
-                        w.busy, w.future, w.batch = None, None, None
+                        self._done.append((ticket, outcomes_from(call.batch,
+                                                                 call.future.result()), w.name))
                     except Exception as exc:  # noqa: BLE001 - a broken answer is a failure
-                        self._fail(w, WorkerError(f"bad answer: {exc}"))
-                elif dead:
-                    self._fail(w, WorkerError(f"worker {w.name} died (exit code "
+                        self._done.append((ticket, WorkerError(f"bad answer: {exc}"), w.name))
+            dead = w.process is not None and w.process.poll() is not None
+            if w.calls and dead:
+                self._fail_all(w, WorkerError(f"worker {w.name} died (exit code "
                                               f"{w.process.returncode})"))
-                elif now > w.deadline:
-                    self._fail(w, WorkerError(f"worker {w.name} timed out"))
-                    if w.process is not None:  # ours: it may hang; start a fresh one
-                        self._kill(w)
-                        dead = True
-            if dead and w.process is not None and w.busy is None:
+            elif w.calls and any(now > c.deadline for c in w.calls.values()):
+                self._fail_all(w, WorkerError(f"worker {w.name} timed out"))
+                if w.process is not None:  # ours: it may hang; start a fresh one
+                    self._kill(w)
+                    dead = True
+            if dead and w.process is not None:
                 self._restart(w)
         done, self._done = self._done, []
         return done
