@@ -98,12 +98,12 @@ def _new_figure(width: float, height: float) -> MplFigure:
     return MplFigure(figsize=(width, height), layout="constrained")
 
 
-def _aligned(runs: list[RunData], column: str) -> tuple[np.ndarray, np.ndarray]:
-    """(generations, values[run, generation]) of a generation_table column, NaN where a run
-    did not reach a generation."""
-    tables = [r.generation_table() for r in runs]
+def _aligned(tables: list[dict[str, np.ndarray]], column: str
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(generations, values[run, generation]) of a column of the runs' generation tables,
+    NaN where a run did not reach a generation."""
     gens = np.array(sorted({int(g) for t in tables for g in t["generation"]}), dtype=int)
-    values = np.full((len(runs), len(gens)), np.nan)
+    values = np.full((len(tables), len(gens)), np.nan)
     index = {g: i for i, g in enumerate(gens)}
     for k, t in enumerate(tables):
         for g, v in zip(t["generation"], t[column]):
@@ -137,8 +137,9 @@ def _per_generation(groups: dict[str, list[RunData]], columns: Sequence[str]) ->
     out = {}
     for mode, runs in groups.items():
         entry: dict[str, Any] = {"runs": len(runs), "seeds": [r.seed for r in runs]}
+        tables = [r.generation_table() for r in runs]
         for col in columns:
-            gens, values = _aligned(runs, col)
+            gens, values = _aligned(tables, col)
             mean, std, n = _mean_std(values)
             entry.update({"generation": gens, "n_runs": n, f"{col}_mean": mean,
                           f"{col}_std": std})
@@ -202,17 +203,17 @@ def fitness_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure | 
                   f"{_band_note(groups)}.", files, numbers)
 
 
-def _interpolated(runs: list[RunData], column: str
+def _interpolated(tables: list[dict[str, np.ndarray]], column: str
                   ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]:
     """(grid, values[run, grid], per-run evaluations, per-run values): each run's column
     interpolated linearly onto the union of the runs' evaluation counts inside the range all
     runs cover (empty when they share none)."""
-    xs = [r.generation_table()["evaluations"] for r in runs]
-    ys = [r.generation_table()[column] for r in runs]
+    xs = [t["evaluations"] for t in tables]
+    ys = [t[column] for t in tables]
     lo, hi = max(x[0] for x in xs), min(x[-1] for x in xs)
     grid = np.unique(np.concatenate(xs))
     grid = grid[(grid >= lo) & (grid <= hi)]
-    values = np.array([np.interp(grid, x, y) for x, y in zip(xs, ys)]).reshape(len(runs), -1)
+    values = np.array([np.interp(grid, x, y) for x, y in zip(xs, ys)]).reshape(len(xs), -1)
     return grid, values, xs, ys
 
 
@@ -224,8 +225,9 @@ def fitness_eval_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figu
     for mode, runs in groups.items():
         entry: dict[str, Any] = {"runs": len(runs), "seeds": [r.seed for r in runs],
                                  "per_run": [{"seed": r.seed} for r in runs]}
+        tables = [r.generation_table() for r in runs]
         for col in ("mean_fitness", "max_fitness"):
-            grid, values, xs, ys = _interpolated(runs, col)
+            grid, values, xs, ys = _interpolated(tables, col)
             mean, std, _ = _mean_std(values)
             entry.update({"evaluations": grid, f"{col}_mean": mean, f"{col}_std": std})
             for per, x, y in zip(entry["per_run"], xs, ys):
@@ -292,8 +294,9 @@ def traits_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure | N
     for mode, runs in groups.items():
         entry: dict[str, Any] = {"runs": len(runs), "seeds": [r.seed for r in runs],
                                  "descriptors": list(TRAITS)}
+        tables = [r.generation_table() for r in runs]
         for trait in TRAITS:
-            gens, values = _aligned(runs, trait)
+            gens, values = _aligned(tables, trait)
             mean, _, n = _mean_std(values)
             low, high, over = [], [], []
             for j, g in enumerate(gens):
@@ -339,7 +342,7 @@ def _edges(values: np.ndarray) -> np.ndarray:
     """Unit bins around integers for a count-valued descriptor, else ten bins over [0, 1]."""
     if len(values) and np.all(values == np.round(values)) and values.max() > 1:
         return np.arange(values.min() - 0.5, values.max() + 1.0)
-    return np.linspace(0.0, 1.0, 11)
+    return np.round(np.linspace(0.0, 1.0, 11), 6)
 
 
 def landscape_figure(mode: str, runs: list[RunData], out_dir: Path) -> Figure | None:
@@ -377,12 +380,13 @@ def landscape_figure(mode: str, runs: list[RunData], out_dir: Path) -> Figure | 
             mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(mean), cmap="viridis",
                                  shading="flat")
             fig.colorbar(mesh, ax=ax, label="mean fitness")
-        ax.plot(x[best], y[best], marker="*", color="red", markersize=12, linestyle="none",
+        ax.plot(x[best], y[best], marker="*", markerfacecolor="none", markeredgecolor="red",
+                markersize=16, linestyle="none",
                 label=f"fittest (seed {robots[best][0]}, robot {robots[best][1].id})")
         ax.set_xlabel(TRAIT_LABELS[xd])
         ax.set_ylabel(TRAIT_LABELS[yd])
         ax.set_title(f"({letter}) {TRAIT_LABELS[yd]} over {TRAIT_LABELS[xd]}")
-        ax.legend(fontsize=7, loc="best", framealpha=0.7)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
         entry[letter] = panel
     fig.suptitle(f"Fitness landscape: {_label(mode)}")
     style = ("each dot a robot, coloured by its fitness (fittest on top)" if scatter else
@@ -529,11 +533,16 @@ def _radial_layout(robots: dict[int, Robot]) -> dict[int, tuple[float, float]]:
     leaves: dict[int, int] = {}
     for i in sorted(ids, key=lambda i: (robots[i].generation, i), reverse=True):
         leaves[i] = sum(leaves[c] for c in children.get(i, [])) or 1
+    roots = children.get(None, [])
+    # Founders share the circle half equally, half by their leaves, so generation 0 stays a
+    # ring while large lineages get room.
+    even = sum(leaves[r] for r in roots) / max(1, len(roots))
+    weight = {r: leaves[r] + even for r in roots}
+    total = sum(weight.values()) or 1
     sector: dict[int, tuple[float, float]] = {}
-    total = sum(leaves[r] for r in children.get(None, [])) or 1
     start = 0.0
-    for r in children.get(None, []):
-        sector[r] = (start, start + 2 * math.pi * leaves[r] / total)
+    for r in roots:
+        sector[r] = (start, start + 2 * math.pi * weight[r] / total)
         start = sector[r][1]
     for i in sorted(ids, key=lambda i: (robots[i].generation, i)):
         if i not in sector:
@@ -605,7 +614,8 @@ def phylogeny_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure 
         ax.scatter(*pos[best], s=size * 4, facecolors="none", edgecolors="red",
                    linewidths=1.5, zorder=3)
         ax.annotate(f"robot {best}\nfitness {robots[best].fitness:.3g}", pos[best],
-                    xytext=(8, 8), textcoords="offset points", color="red", fontsize=8)
+                    xytext=(8, 8), textcoords="offset points", color="red", fontsize=8,
+                    bbox={"boxstyle": "round", "fc": "white", "alpha": 0.8, "lw": 0}, zorder=4)
         fig.colorbar(sc, ax=ax, label="fitness", shrink=0.8)
         ax.set_aspect("equal")
         ax.set_axis_off()

@@ -87,6 +87,7 @@ class RunData:
     generations: list[Generation]
     partial: bool
     events: list[str]
+    versions: dict[str, str] = field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -190,7 +191,7 @@ def load_run(path: str | Path) -> RunData:
                        int(g.trials)) for g in rec.generations]
     gens.sort(key=lambda g: g.generation)
     return RunData(Path(path), mode, seed, config, robots, gens, rec.partial,
-                   [f"{e.kind}: {e.detail}" for e in rec.events])
+                   [f"{e.kind}: {e.detail}" for e in rec.events], meta.get("versions", {}))
 
 
 def load_runs(paths: Iterable[str | Path]) -> list[RunData]:

@@ -156,7 +156,7 @@ def compare_verdict(subject: str, c: dict) -> str:
     """One sentence: which method is higher, medians, p and r, and the small-n caveat."""
     if c["effect_size"] is None:
         return f"{subject}: no comparison ({c['caveat']})."
-    med = (f"median {fmt(c['median'][EL])} vs {fmt(c['median'][EO])} for Evolution Only")
+    med = f"median {fmt(c['median'][EL])} vs {fmt(c['median'][EO])} for Evolution Only"
     if c["testable"]:
         sig = c["p_value"] < ALPHA
         head = _direction(c) if sig else "no significant difference"
@@ -270,10 +270,11 @@ def _level_verdict(row: dict) -> str:
     pct, level = fmt(100 * row["fraction"]), fmt(row["level"])
     eo, el = row[EO], row[EL]
     target = f"{pct} % of Evolution Only's best ({level})"
+    notes = []
     if eo["reached"] and el["reached"]:
         text = (f"Evolution + Learning reached {target} after {fmt(el['mean_robots_built'])} "
-                f"robots built vs {fmt(eo['mean_robots_built'])} "
-                f"({_times(row['savings'])})")
+                f"robots built vs {fmt(eo['mean_robots_built'])}")
+        notes.append(_times(row["savings"]))
     elif el["reached"]:
         text = (f"Evolution Only never reached {target}; Evolution + Learning needed "
                 f"{fmt(el['mean_robots_built'])} robots built")
@@ -285,8 +286,8 @@ def _level_verdict(row: dict) -> str:
     missed = [f"{s['not_reached']} of {s['n']} {MODE_LABELS[m]} runs"
               for m, s in ((EO, eo), (EL, el)) if s["not_reached"] and s["reached"]]
     if missed:
-        text += f" (mean over the runs that reached it; not reached: {', '.join(missed)})"
-    return text
+        notes.append(f"mean over the runs that reached it; not reached: {', '.join(missed)}")
+    return text + (f" ({'; '.join(notes)})" if notes else "")
 
 
 def rq1_levels(eo: list[RunData], el: list[RunData]) -> dict:
@@ -379,8 +380,8 @@ def rq1_equal_evaluations(eo: list[RunData], el: list[RunData]) -> dict:
     robots = {m: _mean([p["robots_within_budget"] for p in per_run[m]]) for m in (EO, EL)}
     c["verdict"] = compare_verdict(f"Max fitness at {fmt(budget)} evaluations", c)
     return {"evaluations": budget, "per_run": per_run, "robots_within_budget": robots,
-            "method": "best fitness of the robots whose evaluations, cumulated in build "
-                      "order, fit within the budget (the largest every run reached)",
+            "method": "per run, the best fitness of the robots whose evaluations, cumulated "
+                      "in build order, fit within the budget (the largest every run reached)",
             "max_fitness": c,
             "verdict": (f"{c['verdict']} Within that budget Evolution Only built "
                         f"{fmt(robots[EO])} robots and Evolution + Learning "
@@ -419,7 +420,7 @@ def _descriptors_verdict(tests: dict, what: str) -> str:
     sig = [d for d, t in tested.items() if t["p_holm"] < ALPHA]
     rest = [d for d in DESCRIPTORS if d not in sig]
     if not sig:
-        d = min(tested, key=lambda k: (tested[k]["p_holm"], k))
+        d = min(tested, key=lambda k: (tested[k]["p_holm"], DESCRIPTORS.index(k)))
         return (f"No descriptor differs significantly between the {what} (smallest "
                 f"Holm-corrected p = {fmt(tested[d]['p_holm'])}, for {d}).")
     items = []
@@ -457,9 +458,9 @@ def rq2(groups: dict[str, list[RunData]]) -> dict:
     runs_verdict = _descriptors_verdict(r_tests, "per-run means of the final populations")
     note = ""
     if min(n_runs.values()) < FEW:
-        note = (f" Caveat: the pooled robots come from {n_runs[EO]} and {n_runs[EL]} runs; "
+        note = (f" Caveat: pooled robots of few runs ({n_text(n_runs[EO], n_runs[EL])}); "
                 f"robots of one population are related, so the pooled p-values overstate the "
-                f"evidence; per-run means: {runs_verdict}")
+                f"evidence; per-run means: {runs_verdict[0].lower()}{runs_verdict[1:]}")
     out.update(available=True, n_runs=n_runs,
                pooled={"unit": "robots of the final populations, all runs of a method",
                        "descriptors": p_tests, "verdict": pooled_verdict},
@@ -515,8 +516,12 @@ def _regress(x: np.ndarray, y: np.ndarray) -> dict:
         return out
     res = sps.linregress(x, y)
     out.update(slope=float(res.slope), intercept=float(res.intercept),
-               r=float(res.rvalue), p_value=float(res.pvalue), stderr=float(res.stderr))
+               r=_or_none(res.rvalue), p_value=_or_none(res.pvalue), stderr=_or_none(res.stderr))
     return out
+
+
+def _or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> dict:
@@ -527,7 +532,7 @@ def _spearman(x: np.ndarray, y: np.ndarray) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", sps.ConstantInputWarning)
         res = sps.spearmanr(x, y)
-    out.update(rho=float(res.statistic), p_value=float(res.pvalue))
+    out.update(rho=_or_none(res.statistic), p_value=_or_none(res.pvalue))
     return out
 
 
