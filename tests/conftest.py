@@ -17,6 +17,19 @@ from tol_controller.brain import Brain
 EXAMPLES = ("spider", "snake", "gecko")
 
 
+# Builders of description trees, for tests that draw bodies by hand.
+def core(**children):
+    return {"type": "core", "children": children}
+
+
+def brick(rotation=0, **children):
+    return {"type": "brick", "rotation": rotation, "children": children}
+
+
+def hinge(rotation=0, **children):
+    return {"type": "hinge", "rotation": rotation, "children": children}
+
+
 @pytest.fixture(params=EXAMPLES)
 def example_body(request) -> Body:
     return load_body(resolve_robot_file(request.param))

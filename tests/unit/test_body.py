@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import brick, core, hinge
 
 from tol_controller.body import (
     BodyError,
@@ -22,20 +23,6 @@ from tol_controller.body import (
 from tol_controller.steering import AXIS, LEFT, RIGHT
 
 SHIPPED = ("spider", "snake", "gecko")
-
-
-# --- tree builders -------------------------------------------------------------------------
-
-def core(**children):
-    return {"type": "core", "children": children}
-
-
-def brick(rotation=0, **children):
-    return {"type": "brick", "rotation": rotation, "children": children}
-
-
-def hinge(rotation=0, **children):
-    return {"type": "hinge", "rotation": rotation, "children": children}
 
 
 def cells(body):

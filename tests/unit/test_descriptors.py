@@ -9,6 +9,7 @@ m < 6, else 2 floor((m - 6)/3) + (m - 6) mod 3 + 4; branching limit floor((m - 2
 import json
 
 import pytest
+from conftest import brick, core, hinge
 
 from tol_controller.body import load_body, parse_body, resolve_robot_file
 from tol_evolution.descriptors import (
@@ -21,18 +22,6 @@ from tol_evolution.descriptors import (
 )
 
 KEYS = ("size", "bricks", "hinges", "proportion", "limbs", "symmetry", "branching")
-
-
-def core(**children):
-    return {"type": "core", "children": children}
-
-
-def brick(rotation=0, **children):
-    return {"type": "brick", "rotation": rotation, "children": children}
-
-
-def hinge(rotation=0, **children):
-    return {"type": "hinge", "rotation": rotation, "children": children}
 
 
 def chain(n: int, kind=brick):
