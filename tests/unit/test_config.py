@@ -1,6 +1,5 @@
 """Unit tests for tol_evolution.config: presets, partial files, and errors naming the key."""
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -13,7 +12,6 @@ from tol_evolution.config import (
     ConfigError,
     ExperimentConfig,
     GenomeParams,
-    LearningParams,
     TrialParams,
     config_to_dict,
     load_config,
@@ -21,6 +19,7 @@ from tol_evolution.config import (
 )
 from tol_evolution.ea import EAParams
 from tol_evolution.fitness import FitnessParams
+from tol_evolution.revde import RevDEParams
 from tol_sim.world import PhysicsSettings
 
 
@@ -29,7 +28,7 @@ def test_paper_preset_has_the_papers_values():
     assert cfg.name == "paper"
     assert cfg.evolution == EAParams(population=100, offspring=50, generations=30, tournament=2,
                                      crossover_prob=0.8, mutation_prob=0.8, survivors="paper")
-    assert cfg.learning == LearningParams(population=10, scaling=0.5, crossover=0.9,
+    assert cfg.learning == RevDEParams(population=10, scaling=0.5, crossover=0.9,
                                           neighbours=3, iterations=10, init_sigma=1.0,
                                           lower=-1.0, upper=1.0)
     assert cfg.trial == TrialParams(duration=50.0, target_directions_deg=(0.0, 120.0, 240.0),
@@ -49,12 +48,10 @@ def test_paper_preset_has_the_papers_values():
 
 def test_paper_preset_equals_the_code_defaults():
     from tol_evolution.cppn import NeatParams
-    from tol_evolution.revde import RevDEParams
 
     cfg = load_config("paper")
     assert cfg.evolution == EAParams()
-    assert cfg.learning == LearningParams()
-    assert RevDEParams(**dataclasses.asdict(cfg.learning)) == RevDEParams()
+    assert cfg.learning == RevDEParams()
     assert cfg.trial == TrialParams()
     assert cfg.fitness_params() == FitnessParams()
     assert cfg.genome == GenomeParams()

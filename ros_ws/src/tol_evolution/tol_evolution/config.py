@@ -35,6 +35,7 @@ import yaml
 from tol_controller.controller import ControllerSettings
 from tol_evolution.ea import EAParams, require_int, require_number, require_probability
 from tol_evolution.fitness import TARGET_DIRECTIONS_DEG, TARGET_DISTANCE, FitnessParams
+from tol_evolution.revde import RevDEParams
 
 if TYPE_CHECKING:
     from tol_sim.world import PhysicsSettings
@@ -57,44 +58,6 @@ NEAT_DEFAULTS: Mapping[str, float | int] = MappingProxyType({
 
 class ConfigError(ValueError):
     """A configuration key or value is wrong; the message names its key path."""
-
-
-@dataclass(frozen=True)
-class LearningParams:
-    """RevDEknn parameters (the paper's Table 1; SPEC-NOTES "Learning"); the fields and ranges
-    of revde.RevDEParams, which caps K at the brains assessed so far."""
-
-    population: int = 10       # X
-    scaling: float = 0.5       # F
-    crossover: float = 0.9     # CR, the uniform crossover probability p, in (0, 1]
-    neighbours: int = 3        # K of the KNN surrogate
-    iterations: int = 10       # g, iterations after the initial population
-    init_sigma: float = 1.0    # Gaussian perturbations of the inherited weights
-    lower: float = -1.0        # weight bounds
-    upper: float = 1.0
-
-    def __post_init__(self) -> None:
-        """Validate every field; the ValueError starts with the field's name."""
-        require_int("population", self.population, 3)      # one triplet at least
-        require_int("neighbours", self.neighbours, 1)
-        require_int("iterations", self.iterations, 0)
-        object.__setattr__(self, "scaling",
-                           require_number("scaling", self.scaling, 0, strict=True))
-        object.__setattr__(self, "crossover", require_probability("crossover", self.crossover))
-        if self.crossover == 0.0:
-            raise ValueError("crossover: must be in (0, 1] (0 would never use the mutant), "
-                             "got 0.0")
-        object.__setattr__(self, "init_sigma",
-                           require_number("init_sigma", self.init_sigma, 0, strict=True))
-        object.__setattr__(self, "lower", require_number("lower", self.lower))
-        object.__setattr__(self, "upper", require_number("upper", self.upper))
-        if not self.lower < self.upper:
-            raise ValueError(f"upper: must be > lower ({self.lower:g}), got {self.upper:g}")
-
-    @property
-    def assessments(self) -> int:
-        """Brains assessed per robot: the initial population plus X per iteration."""
-        return self.population * (1 + self.iterations)
 
 
 @dataclass(frozen=True)
@@ -174,7 +137,7 @@ class ExperimentConfig:
 
     name: str
     evolution: EAParams
-    learning: LearningParams
+    learning: RevDEParams
     trial: TrialParams
     physics: Mapping[str, Any]
     controller: Mapping[str, Any]
@@ -370,7 +333,7 @@ def _build(tree: Mapping[str, Any]) -> ExperimentConfig:
     return ExperimentConfig(
         name=name,
         evolution=_params(EAParams, _mapping(tree, "evolution"), "evolution"),
-        learning=_params(LearningParams, _mapping(tree, "learning"), "learning"),
+        learning=_params(RevDEParams, _mapping(tree, "learning"), "learning"),
         trial=_params(TrialParams, _mapping(tree, "trial"), "trial"),
         physics=MappingProxyType(physics),
         controller=MappingProxyType(controller),

@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 
 from tol_controller.body import Body
-from tol_controller.controller import ControllerSettings
 from tol_controller.messages import body_to_msg
 from tol_evolution import cppn, decode, descriptors
 from tol_evolution.config import ExperimentConfig, config_to_dict, validate_mode
@@ -40,12 +39,10 @@ from tol_evolution.experiment import (
     learning_batches,
     rng_for,
 )
-from tol_evolution.fitness import FitnessParams
 from tol_evolution.reader import read_run
 from tol_evolution.recorder import BagWriter, bag_files, repair
-from tol_evolution.revde import RevDEkNN, RevDEParams
+from tol_evolution.revde import RevDEkNN
 from tol_sim.trial import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
-from tol_sim.world import PhysicsSettings
 
 _RNG_LEARN = 1
 RUN_FILE = "run.json"
@@ -66,32 +63,8 @@ def versions() -> dict[str, str]:
     return out
 
 
-def physics_of(cfg: ExperimentConfig) -> PhysicsSettings:
-    return PhysicsSettings(**cfg.physics)
-
-
-def controller_of(cfg: ExperimentConfig) -> ControllerSettings:
-    return ControllerSettings(**cfg.controller)
-
-
-def fitness_of(cfg: ExperimentConfig) -> FitnessParams:
-    return FitnessParams(**cfg.fitness)
-
-
 def neat_of(cfg: ExperimentConfig) -> cppn.NeatParams:
     return cppn.NeatParams(**cfg.genome.neat)
-
-
-def revde_of(cfg: ExperimentConfig) -> RevDEParams:
-    lp = cfg.learning
-    return RevDEParams(population=lp.population, scaling=lp.scaling, crossover=lp.crossover,
-                       neighbours=lp.neighbours, iterations=lp.iterations,
-                       init_sigma=lp.init_sigma, lower=lp.lower, upper=lp.upper)
-
-
-def assessments_per_robot(cfg: ExperimentConfig, learn: bool) -> int:
-    lp = cfg.learning
-    return lp.population * (1 + lp.iterations) if learn else 1
 
 
 @dataclass
@@ -122,8 +95,8 @@ class EvolutionRun:
         self.backend, self.resume, self.log = backend, resume, log
         self.brains_per_request = brains_per_request
         self.neat = neat_of(config)
-        self.fitness = fitness_of(config)
-        self.revde = revde_of(config)
+        self.fitness = config.fitness_params()
+        self.revde = config.learning
         self.directions, self.targets = directions_and_targets(
             list(config.trial.target_directions_deg), config.trial.target_distance)
         self.run_info = {"mode": mode, "seed": seed, "config": config_to_dict(config)}
@@ -255,9 +228,8 @@ class EvolutionRun:
         writer = self._prepare()
         ea = MuPlusLambda(self.cfg.evolution, self.seed, self._init, self._crossover,
                           self._mutate)
-        per_robot = assessments_per_robot(self.cfg, self.learn) * len(self.targets)
         p = self.progress
-        p.trials_total = ea.params.robots_per_run * per_robot
+        p.trials_total = self.cfg.trials_per_run(self.mode)  # at most: jointless bodies use 1
 
         def on_event(kind: str, worker: str, robot: int | None, detail: str) -> None:
             self._event(writer, kind, worker, robot, detail)

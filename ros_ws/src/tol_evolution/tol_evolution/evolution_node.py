@@ -25,7 +25,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from tol_evolution.config import ConfigError, load_config, validate_mode
-from tol_evolution.evolution import EvolutionRun, RunError, controller_of, physics_of
+from tol_evolution.evolution import EvolutionRun, RunError
 from tol_evolution.experiment import InProcessBackend
 from tol_evolution.workers import RosWorkers, WorkerError
 from tol_sim.trial import TrialRunner
@@ -33,7 +33,7 @@ from tol_sim.trial import TrialRunner
 
 def worker_params(cfg) -> list[str]:
     """The physics and controller settings of the config, as sim_node parameters."""
-    p, c = physics_of(cfg), controller_of(cfg)
+    p, c = cfg.physics_settings(), cfg.controller_settings()
     return [f"physics_rate:={p.physics_rate}", f"solver_iterations:={p.solver_iterations}",
             f"friction:={p.friction}", f"control_rate:={c.control_rate}",
             f"integrator:={c.integrator}", f"steering_exponent:={c.steering_exponent}"]
@@ -45,7 +45,8 @@ def run_experiment(node: Node | None, preset: str, mode: str, seed: int, workers
     validate_mode(mode)
     log = node.get_logger().info if node is not None else print
     if in_process:
-        backend = InProcessBackend(TrialRunner(physics_of(cfg), controller_of(cfg)))
+        backend = InProcessBackend(TrialRunner(cfg.physics_settings(),
+                                               cfg.controller_settings()))
         return EvolutionRun(cfg, mode, seed, out, backend, resume, log).run()
     pool = RosWorkers(node)
     try:

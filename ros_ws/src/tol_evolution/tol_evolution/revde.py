@@ -35,27 +35,13 @@ iterations pass with nothing new to assess, so ``iteration`` ends at g as usual)
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from numbers import Integral, Real
 
 import numpy as np
 from sklearn.neighbors import KNeighborsRegressor
 
-
-def _integer(name: str, value: object, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if int(value) < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
-
-
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
+from tol_evolution.ea import require_int, require_number, require_probability
 
 
 @dataclass(frozen=True)
@@ -81,20 +67,23 @@ class RevDEParams:
     upper: float = 1.0
 
     def __post_init__(self) -> None:
-        """Validate every field, raising ValueError that names it."""
-        object.__setattr__(self, "population", _integer("population", self.population, 3))
-        object.__setattr__(self, "neighbours", _integer("neighbours", self.neighbours, 1))
-        object.__setattr__(self, "iterations", _integer("iterations", self.iterations, 0))
-        for name in ("scaling", "crossover", "init_sigma", "lower", "upper"):
-            object.__setattr__(self, name, _real(name, getattr(self, name)))
-        if self.scaling <= 0.0:
-            raise ValueError(f"scaling must be > 0, got {self.scaling}")
-        if not 0.0 < self.crossover <= 1.0:
-            raise ValueError(f"crossover must be in (0, 1], got {self.crossover}")
-        if self.init_sigma <= 0.0:
-            raise ValueError(f"init_sigma must be > 0, got {self.init_sigma}")
-        if self.lower >= self.upper:
-            raise ValueError(f"lower must be < upper, got lower={self.lower}, upper={self.upper}")
+        """Validate every field; the ValueError starts with the field's name (the experiment
+        config prefixes it with ``learning.``)."""
+        for name, minimum in (("population", 3), ("neighbours", 1), ("iterations", 0)):
+            # population >= 3: one triplet at least
+            object.__setattr__(self, name, require_int(name, getattr(self, name), minimum))
+        object.__setattr__(self, "scaling",
+                           require_number("scaling", self.scaling, 0, strict=True))
+        object.__setattr__(self, "crossover", require_probability("crossover", self.crossover))
+        if self.crossover == 0.0:
+            raise ValueError("crossover: must be in (0, 1] (0 would never use the mutant), "
+                             "got 0.0")
+        object.__setattr__(self, "init_sigma",
+                           require_number("init_sigma", self.init_sigma, 0, strict=True))
+        object.__setattr__(self, "lower", require_number("lower", self.lower))
+        object.__setattr__(self, "upper", require_number("upper", self.upper))
+        if not self.lower < self.upper:
+            raise ValueError(f"upper: must be > lower ({self.lower:g}), got {self.upper:g}")
 
     @property
     def assessments(self) -> int:
@@ -105,7 +94,7 @@ class RevDEParams:
 def reversible_matrix(f: float) -> np.ndarray:
     """The paper's 3 x 3 matrix R with [y1; y2; y3] = R [x1; x2; x3]. Each step of equation
     de3 is a shear (det 1), so det R = 1 for every F: R is invertible, the map reversible."""
-    f = _real("f", f)
+    f = require_number("f", f)
     return np.array([
         [1.0, f, -f],
         [-f, 1.0 - f**2, f + f**2],
@@ -119,7 +108,7 @@ def reversible_mutation(triplet: np.ndarray, f: float) -> np.ndarray:
     x = np.asarray(triplet, dtype=float)
     if x.ndim != 2 or x.shape[0] != 3:
         raise ValueError(f"triplet must have shape (3, D), got {x.shape}")
-    f = _real("f", f)
+    f = require_number("f", f)
     y1 = x[0] + f * (x[1] - x[2])
     y2 = x[1] + f * (x[2] - y1)
     y3 = x[2] + f * (y1 - y2)
