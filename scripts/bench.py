@@ -16,7 +16,11 @@ from scipy.stats import spearmanr
 
 from tol_controller.body import brain_file_for, load_body, resolve_robot_file
 from tol_controller.brain import Brain, load_brain
-from tol_evolution.fitness import score_path, target_point
+from tol_controller.controller import ControllerSettings
+from tol_controller.cpg import CpgNetwork
+from tol_controller.steering import LEFT, RIGHT
+from tol_evolution.decode import DEFAULT_GAIT_SCALE, GaitScale
+from tol_evolution.fitness import TARGET_DIRECTIONS_RAD, mean_fitness, score_path, target_point
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
 
@@ -134,33 +138,130 @@ def speed(args) -> None:
           "(serialisation, DDS, executor)")
 
 
-def rates(args) -> None:
-    """Does the gait survive a finer physics step? Same random brains at several rates."""
-    print(f"physics-rate check: {args.brains} random brains per robot, 50 s toward 0 deg; "
-          f"beta = progress (m), |disp| = displacement (m), L = path length (m)")
+# The model before issue 7, for comparison: CPG weights in [-1, 1], the robot facing world +x,
+# and PyBullet's position motor at gain 0.3 per step (72 1/s at 240 Hz, velocity-capped),
+# emulated here by a servo model that reaches its command at once (servo_gain 1000 1/s)
+# tracked at 72 1/s.
+OLD = {"scale": GaitScale.of("unit"), "physics": {"servo_gain": 1000.0, "servo_tracking": 72.0,
+                                                  "start_heading": 0.0}}
+NEW = {"scale": GaitScale.of(DEFAULT_GAIT_SCALE), "physics": {}}
+
+
+def random_brains(body, scale: GaitScale, count: int, seed: int = 7) -> list[Brain]:
+    rng = np.random.default_rng([seed, sum(map(ord, body.name))])
+    return [Brain.from_weights(body, rng.uniform(scale.low, scale.high, Brain.size_for(body)))
+            for _ in range(count)]
+
+
+def task(runner: TrialRunner, body, brain) -> dict:
+    """The paper's assessment: one 50 s trial toward each of the three targets."""
+    scores, disp, length = [], [], []
+    for d in TARGET_DIRECTIONS_RAD:
+        out = runner.run(body, brain, target_point(d), DURATION)
+        s = score_path(out.path[:, 1:3], d) if out.ok else None
+        scores.append(s)
+        if s is not None:
+            disp.append(s.gamma)
+            length.append(s.path_length)
+    ok = [s for s in scores if s is not None]
+    return {"beta": [s.beta if s else float("nan") for s in scores],
+            "fitness": mean_fitness(scores) if len(ok) == len(scores) else 0.0,
+            "disp": float(np.mean(disp)) if disp else float("nan"),
+            "length": float(np.mean(length)) if length else float("nan")}
+
+
+def turn_rate(body, brain, physics: PhysicsSettings, side: int) -> float:
+    """Mean heading rate (deg/s, + = counter-clockwise = left) over 50 s with the joints of one
+    side held at 0 (the steering policy's full slow-down, g = 0) and the rest on the CPG."""
+    control = ControllerSettings()
+    cpg = CpgNetwork(brain.internal, brain.pairs, brain.coupling, control.dt, control.integrator)
+    mask = np.where(np.asarray(body.sides) == side, 0.0, 1.0)
+    world = World(body, physics)
+    per_tick = physics.steps_per(control.dt, "the control period")
+    headings = [world.pose2d()[2]]
+    for _ in range(int(DURATION * control.control_rate)):
+        world.set_joint_targets(cpg.output() * mask)
+        cpg.step()
+        world.step(per_tick)
+        headings.append(world.pose2d()[2])
+    world.close()
+    return math.degrees(float(np.unwrap(headings)[-1] - headings[0])) / DURATION
+
+
+def gaits(args) -> None:
+    """Old model vs new: how far and how fast robots walk, and how fast they can turn."""
+    print(f"gaits: {args.brains} random brains (uniform in the gait scale's box) and the shipped "
+          f"brain per robot; 50 s toward each of the paper's three targets; disp = |end - start| "
+          f"(m), L = path length (m), speed = disp / 50 s (cm/s); medians [max]; turn = heading "
+          f"rate (deg/s) with the left / right joints held at 0")
     for name in args.robots:
-        body = load_body(resolve_robot_file(name))
-        rng = np.random.default_rng(7)
-        brains = [Brain.from_weights(body, rng.uniform(-1, 1, Brain.size_for(body)))
-                  for _ in range(args.brains)]
+        path = resolve_robot_file(name)
+        body, shipped = load_body(path), load_brain(brain_file_for(path))
+        sides = np.asarray(body.sides)
+        print(f"{name} ({len(body.modules)} modules, {len(body.joints)} hinges: "
+              f"{int(np.sum(sides == LEFT))} left, {int(np.sum(sides == RIGHT))} right)")
+        for label, model in (("old", OLD), ("new", NEW)):
+            physics = PhysicsSettings(physics_rate=args.physics_rate, **model["physics"])
+            runner = TrialRunner(physics)
+            rows = [task(runner, body, b) for b in random_brains(body, model["scale"],
+                                                                  args.brains)]
+            disp = np.array([r["disp"] for r in rows])
+            length = np.array([r["length"] for r in rows])
+            fit = np.array([r["fitness"] for r in rows])
+            left = [turn_rate(body, b, physics, LEFT) for b in
+                    random_brains(body, model["scale"], args.brains)[:5]]
+            cm_s = 100 / DURATION
+            print(f"  {label} random : disp {np.nanmedian(disp):.3f} [{np.nanmax(disp):.3f}]  "
+                  f"L {np.nanmedian(length):.3f} [{np.nanmax(length):.3f}]  speed "
+                  f"{cm_s * np.nanmedian(disp):.2f} [{cm_s * np.nanmax(disp):.2f}] cm/s  "
+                  f"fitness {np.median(fit):.4f} [{fit.max():.4f}]  |turn, left held| "
+                  f"median of 5 {np.median(np.abs(left)):.2f} deg/s")
+            if label == "new":
+                r = task(runner, body, shipped)
+                turns = [turn_rate(body, shipped, physics, side) for side in (LEFT, RIGHT)]
+                betas = " ".join(f"{b:+.3f}" for b in r["beta"])
+                print(f"  {label} shipped: disp {r['disp']:.3f}  L {r['length']:.3f}  speed "
+                      f"{100 * r['disp'] / DURATION:.2f} cm/s  beta per target [{betas}] m "
+                      f"(mean {np.mean(r['beta']):+.3f})  fitness {r['fitness']:.4f}  turn "
+                      f"{turns[0]:+.2f} / {turns[1]:+.2f} deg/s")
+            runner.close()
+
+
+def rates(args) -> None:
+    """Does the gait survive a finer physics step? The same brains at several rates."""
+    ref = max(args.rates)
+    print(f"physics-rate check: {args.brains} random brains (gait scale {DEFAULT_GAIT_SCALE}) + "
+          f"the shipped brain per robot, 50 s toward each of the three targets; medians over "
+          f"brains (IQR = brain-to-brain spread at {ref:g} Hz); rank correlation of the fitness "
+          f"vs {ref:g} Hz")
+    for name in args.robots:
+        path = resolve_robot_file(name)
+        body = load_body(path)
+        brains = random_brains(body, NEW["scale"], args.brains)
+        brains.append(load_brain(brain_file_for(path)))
         table = {}
         for rate in args.rates:
             runner = TrialRunner(PhysicsSettings(physics_rate=rate))
             t0 = time.perf_counter()
-            scores = [score_path(runner.run(body, b, target_point(0.0), DURATION).path[:, 1:3],
-                                 0.0) for b in brains]
-            wall = (time.perf_counter() - t0) / len(brains)
-            table[rate] = (np.array([s.beta for s in scores]),
-                           np.array([s.path_length for s in scores]), wall,
-                           np.array([s.gamma for s in scores]))
-        ref = max(args.rates)
+            rows = [task(runner, body, b) for b in brains]
+            wall = (time.perf_counter() - t0) / (3 * len(brains))
+            runner.close()
+            table[rate] = {k: np.array([r[k] for r in rows]) for k in ("disp", "length",
+                                                                      "fitness")}
+            table[rate]["wall"] = wall
+        fine = table[ref]
+        iqr = {k: np.subtract(*np.nanpercentile(fine[k], [75, 25])) for k in ("disp", "length")}
+        print(f"  {name}: brain-to-brain IQR at {ref:g} Hz: disp {iqr['disp']:.3f} m, L "
+              f"{iqr['length']:.3f} m")
         for rate in args.rates:
-            beta, length, wall, gamma = table[rate]
-            rho_b = spearmanr(beta, table[ref][0])[0] if rate != ref else 1.0
-            rho_l = spearmanr(length, table[ref][1])[0] if rate != ref else 1.0
-            print(f"  {name:7} {rate:5g} Hz: {wall:6.3f} s/trial  mean beta {beta.mean():+.3f}  "
-                  f"mean |disp| {gamma.mean():.3f}  mean L {length.mean():.3f}  rank corr. vs "
-                  f"{ref:g} Hz: beta {rho_b:.2f}, L {rho_l:.2f}")
+            t = table[rate]
+            rho = spearmanr(t["fitness"], fine["fitness"])[0] if rate != ref else 1.0
+            d_disp = np.nanmedian(np.abs(t["disp"] - fine["disp"]))
+            d_len = np.nanmedian(np.abs(t["length"] - fine["length"]))
+            print(f"    {rate:5g} Hz: {t['wall']:6.3f} s/trial  disp {np.nanmedian(t['disp']):.3f}"
+                  f"  L {np.nanmedian(t['length']):.3f}  median |diff| vs {ref:g} Hz: disp "
+                  f"{d_disp:.3f}, L {d_len:.3f}  fitness rank corr. {rho:.2f}  shipped fitness "
+                  f"{t['fitness'][-1]:.4f}")
 
 
 def orchestration(args) -> None:
@@ -212,7 +313,9 @@ def main() -> None:
     ap.add_argument("--physics-rate", type=float, default=PhysicsSettings.physics_rate)
     ap.add_argument("--solver-iterations", type=int, default=PhysicsSettings.solver_iterations)
     ap.add_argument("--rates", type=float, nargs="+", help="run the physics-rate check instead")
-    ap.add_argument("--brains", type=int, default=12)
+    ap.add_argument("--brains", type=int, default=20)
+    ap.add_argument("--gaits", action="store_true",
+                    help="old model vs new: displacement, path length, speed, turn rates")
     ap.add_argument("--orchestration", action="store_true",
                     help="trials/s of a short experiment: in-process, 1 and 2 ROS workers")
     ap.add_argument("--preset", default="quick")
@@ -221,6 +324,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.orchestration:
         orchestration(args)
+    elif args.gaits:
+        gaits(args)
     elif args.rates:
         rates(args)
     else:

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from tol_controller.body import load_body, parse_body, robots_dir
-from tol_controller.brain import WEIGHT_RANGE, Brain, BrainError, load_brain, parse_brain
+from tol_controller.brain import Brain, BrainError, load_brain, parse_brain
 
 
 def hinge(**children):
@@ -73,10 +73,6 @@ def test_size_for_is_joints_plus_pairs():
 def test_size_for_shipped_robots(name, size):
     body = load_body(robots_dir() / f"{name}.json")
     assert Brain.size_for(body) == len(body.joints) + len(body.pairs) == size
-
-
-def test_weight_range_is_symmetric_unit_interval():
-    assert WEIGHT_RANGE == (-1.0, 1.0)
 
 
 def test_from_weights_splits_internal_then_coupling():

@@ -29,17 +29,18 @@ def test_paper_preset_has_the_papers_values():
     assert cfg.evolution == EAParams(population=100, offspring=50, generations=30, tournament=2,
                                      crossover_prob=0.8, mutation_prob=0.8, survivors="paper")
     assert cfg.learning == RevDEParams(population=10, scaling=0.5, crossover=0.9,
-                                          neighbours=3, iterations=10, init_sigma=1.0,
-                                          lower=-1.0, upper=1.0)
+                                          neighbours=3, iterations=10, init_sigma=2.0,
+                                          lower=-3.0, upper=1.0, clip_initial=False)
     assert cfg.trial == TrialParams(duration=50.0, target_directions_deg=(0.0, 120.0, 240.0),
                                     target_distance=10.0)
     assert cfg.physics_settings() == PhysicsSettings(physics_rate=240.0, solver_iterations=10,
-                                                     contact_threshold=0.002, friction=1.0)
+                                                     contact_threshold=0.002, friction=1.0,
+                                                     servo_gain=0.9 / 0.125, start_heading=90.0)
     assert cfg.controller_settings() == ControllerSettings(control_rate=8.0, integrator="rk4",
                                                            steering_exponent=7.0)
     assert cfg.fitness_params() == FitnessParams(omega=0.01, epsilon=1e-10, min_progress=0.10)
     assert cfg.genome == GenomeParams(max_modules=10, choose="highest",
-                                      weight_range=(-1.0, 1.0), neat=NEAT_DEFAULTS)
+                                      gait_scale="authors", neat=NEAT_DEFAULTS)
     assert dict(cfg.genome.neat) == {
         "add_connection": 0.08, "add_node": 0.01, "weight_mutation": 0.90,
         "activation_mutation": 0.03, "weight_sigma": 0.2, "weight_replace": 0.1,
@@ -56,6 +57,33 @@ def test_paper_preset_equals_the_code_defaults():
     assert cfg.fitness_params() == FitnessParams()
     assert cfg.genome == GenomeParams()
     assert NeatParams(**cfg.genome.neat) == NeatParams()
+
+
+@pytest.mark.parametrize(("scale", "bounds", "sigma"), [
+    ("authors", (-3.0, 1.0), 2.0), ("symmetric", (-3.0, 3.0), 3.0), ("unit", (-1.0, 1.0), 1.0),
+    ([-2, 4], (-2.0, 4.0), 3.0)])
+def test_learning_bounds_and_perturbations_derive_from_the_gait_scale(scale, bounds, sigma):
+    cfg = load_config("paper", {"genome": {"gait_scale": scale}})
+    assert (cfg.learning.lower, cfg.learning.upper) == bounds == (cfg.genome.scale.low,
+                                                                  cfg.genome.scale.high)
+    assert cfg.learning.init_sigma == sigma  # N(0, 1) in CPPN-output units, in weights
+    assert load_config(config_to_dict(cfg)) == cfg  # the recorded config loads back
+
+
+def test_learning_values_equal_to_the_derived_ones_are_accepted():
+    cfg = load_config("paper", {"learning": {"lower": -3, "upper": 1.0, "init_sigma": 2}})
+    assert cfg == load_config("paper")
+
+
+def test_clipping_the_initial_perturbations_is_an_option():
+    assert load_config("paper").learning.clip_initial is False
+    assert load_config("paper", {"learning": {"clip_initial": True}}).learning.clip_initial
+
+
+def test_start_heading_and_servo_are_physics_settings():
+    cfg = load_config("paper", {"physics": {"start_heading": 0, "servo_gain": 72.0}})
+    assert cfg.physics_settings().start_heading == 0.0
+    assert cfg.physics_settings().servo_gain == 72.0
 
 
 def test_paper_trial_counts():
@@ -163,7 +191,13 @@ def test_exponent_notation_reads_as_a_number(tmp_path: Path):
     ({"learning": {"neighbours": 0}}, "learning.neighbours: must be an integer >= 1"),
     ({"learning": {"crossover": 0.0}}, "learning.crossover: must be in (0, 1]"),
     ({"learning": {"iterations": -1}}, "learning.iterations: must be an integer >= 0"),
-    ({"learning": {"upper": -2.0}}, "learning.upper: must be > lower"),
+    ({"learning": {"upper": -2.0}}, "learning.upper = -2.0: set apart from genome.gait_scale "
+                                    "(authors: weights in [-3, 1], which gives upper = 1)"),
+    ({"learning": {"lower": -1.0, "init_sigma": 1.0}},
+     "learning.lower = -1.0, learning.init_sigma = 1.0: set apart from genome.gait_scale"),
+    ({"learning": {"clip_initial": "no"}}, "learning.clip_initial: must be true or false"),
+    ({"physics": {"start_heading": "north"}}, "physics.start_heading: must be a finite number"),
+    ({"physics": {"servo_gain": 0}}, "physics.servo_gain: "),
     ({"learning": {"scaling": 0}}, "learning.scaling: must be a finite number > 0"),
     ({"trial": {"duration": -5}}, "trial.duration: must be a finite number > 0, got -5"),
     ({"trial": {"target_directions_deg": []}}, "trial.target_directions_deg: must be a "
@@ -179,7 +213,11 @@ def test_exponent_notation_reads_as_a_number(tmp_path: Path):
     ({"fitness": {"omega": "small"}}, "fitness.omega: must be a finite number"),
     ({"genome": {"choose": "middle"}}, "genome.choose: unknown value 'middle'"),
     ({"genome": {"max_modules": 0}}, "genome.max_modules: must be an integer >= 1"),
-    ({"genome": {"weight_range": [1, -1]}}, "genome.weight_range: low must be < high"),
+    ({"genome": {"gait_scale": [1, -1]}}, "genome.gait_scale: a gait scale range [low, high] "
+                                          "needs finite numbers with low < high"),
+    ({"genome": {"gait_scale": "fast"}}, "genome.gait_scale: unknown gait scale 'fast' "
+                                         "(expected authors, symmetric, unit or a range"),
+    ({"genome": {"weight_range": [-1, 1]}}, "unknown key genome.weight_range"),
     ({"genome": {"neat": {"add_node": 1.5}}}, "genome.neat.add_node: must be a probability"),
     ({"genome": {"neat": {"start_mutations": 2.5}}}, "genome.neat.start_mutations: must be an "
                                                      "integer >= 0"),

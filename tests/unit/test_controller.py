@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tol_controller.body import load_body, robots_dir
-from tol_controller.brain import WEIGHT_RANGE, Brain, BrainError
+from tol_controller.brain import Brain, BrainError
 from tol_controller.controller import (
     JOINT_LIMIT,
     ControllerSettings,
@@ -170,7 +170,7 @@ def test_euler_divergence_holds_neutral_and_restarts_the_cpg_instead_of_sending_
     2.77 rad/s, a growth of 1.058 per tick, so the state overflows after ~12,500 ticks. The
     controller must then hold the neutral pose (status CPG_DIVERGED), restart the CPG and never
     send a NaN."""
-    brain = Brain.from_weights(SPIDER, np.full(10, WEIGHT_RANGE[1]))
+    brain = Brain.from_weights(SPIDER, np.full(10, 1.0))
     ctl = TargetedLocomotionController(SPIDER, brain, ControllerSettings(integrator="euler"))
     with np.errstate(over="ignore", invalid="ignore"):
         for tick in range(13_000):

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from tol_controller.body import BRICK, HINGE, parse_body
-from tol_controller.brain import WEIGHT_RANGE
 from tol_evolution.cppn import ConnectionGene, Genome, NeatParams, NodeGene
 from tol_evolution.decode import (
     BODY_INPUTS,
     BODY_OUTPUTS,
     BRAIN_INPUTS,
     BRAIN_OUTPUTS,
+    GaitScale,
     decode_body,
     decode_brain,
     initial_body_genome,
@@ -211,17 +211,18 @@ def test_a_decoded_brain_fits_its_body(example_body):
     brain = decode_brain(initial_brain_genome(rng(3)), example_body)
     brain.check_fits(example_body)
     assert brain.body_name == example_body.name
-    assert np.all(np.abs(brain.weights) <= 1.0)
+    # The authors' gait scale, the default: w = 2o - 1 in [-3, 1].
+    assert np.all((brain.weights >= -3.0) & (brain.weights <= 1.0))
 
 
 def test_internal_weights_query_the_joint_cell_twice(spider):
-    brain = decode_brain(ASYMMETRIC, spider)
+    brain = decode_brain(ASYMMETRIC, spider, gait_scale="unit")
     for joint, weight in zip(spider.joints, brain.internal):
         assert weight == brain_output(ASYMMETRIC, joint.cell, joint.cell)
 
 
 def test_pair_weights_query_the_lower_index_joint_first(spider):
-    brain = decode_brain(ASYMMETRIC, spider)
+    brain = decode_brain(ASYMMETRIC, spider, gait_scale="unit")
     assert len(spider.pairs) == 6
     for (i, j), weight in zip(spider.pairs, brain.coupling):
         a, b = spider.joints[i].cell, spider.joints[j].cell
@@ -230,19 +231,33 @@ def test_pair_weights_query_the_lower_index_joint_first(spider):
         assert weight != brain_output(ASYMMETRIC, b, a)
 
 
-def test_weight_range_maps_the_output_linearly(spider):
-    plain = decode_brain(ASYMMETRIC, spider)
-    assert WEIGHT_RANGE == (-1.0, 1.0)
-    assert np.array_equal(decode_brain(ASYMMETRIC, spider, weight_range=(-1.0, 1.0)).weights,
-                          plain.weights)
-    authors = decode_brain(ASYMMETRIC, spider, weight_range=(-3.0, 1.0))
-    assert np.array_equal(authors.weights, 2 * plain.weights - 1)
-    shifted = decode_brain(ASYMMETRIC, spider, weight_range=(0.0, 2.0))
-    np.testing.assert_allclose(shifted.weights, plain.weights + 1, rtol=0, atol=1e-15)
-    with pytest.raises(ValueError, match="weight_range"):
-        decode_brain(ASYMMETRIC, spider, weight_range=(1.0, -1.0))
-    with pytest.raises(ValueError, match="weight_range"):
-        decode_brain(ASYMMETRIC, spider, weight_range=(-math.inf, 1.0))
+def test_gait_scales_map_the_output_linearly(spider):
+    plain = decode_brain(ASYMMETRIC, spider, gait_scale="unit")
+    o = plain.weights  # the raw CPPN outputs, in [-1, 1]
+    authors = decode_brain(ASYMMETRIC, spider)  # the default
+    assert np.array_equal(authors.weights, 2 * o - 1)
+    assert np.array_equal(decode_brain(ASYMMETRIC, spider, gait_scale="authors").weights,
+                          authors.weights)
+    np.testing.assert_allclose(decode_brain(ASYMMETRIC, spider, gait_scale="symmetric").weights,
+                               3 * o, rtol=0, atol=1e-15)
+    shifted = decode_brain(ASYMMETRIC, spider, gait_scale=(0.0, 2.0))
+    np.testing.assert_allclose(shifted.weights, o + 1, rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="low < high"):
+        decode_brain(ASYMMETRIC, spider, gait_scale=(1.0, -1.0))
+    with pytest.raises(ValueError, match="low < high"):
+        decode_brain(ASYMMETRIC, spider, gait_scale=(-math.inf, 1.0))
+    with pytest.raises(ValueError, match="unknown gait scale 'fast'"):
+        decode_brain(ASYMMETRIC, spider, gait_scale="fast")
+
+
+@pytest.mark.parametrize(("name", "low", "high", "slope"), [
+    ("authors", -3.0, 1.0, 2.0), ("symmetric", -3.0, 3.0, 3.0), ("unit", -1.0, 1.0, 1.0)])
+def test_named_gait_scales(name, low, high, slope):
+    scale = GaitScale.of(name)
+    assert (scale.low, scale.high, scale.slope) == (low, high, slope)
+    assert scale.weight(-1.0) == low and scale.weight(1.0) == high
+    assert scale.weight(5.0) == high  # outputs are clipped into [-1, 1] first
+    assert scale.sigma(1.0) == slope
 
 
 def test_a_linear_output_is_clipped_into_the_weight_range(spider):
@@ -250,7 +265,8 @@ def test_a_linear_output_is_clipped_into_the_weight_range(spider):
     nodes += [NodeGene(i, "input", "linear") for i in range(1, 7)]
     nodes += [NodeGene(7, "output", "linear")]
     genome = Genome(6, 1, nodes, [ConnectionGene(0, 7, 5.0)])
-    assert np.all(decode_brain(genome, spider).weights == 1.0)
+    assert np.all(decode_brain(genome, spider, gait_scale="unit").weights == 1.0)
+    assert np.all(decode_brain(genome, spider).weights == 1.0)  # 2 * 1 - 1
 
 
 def test_a_body_without_joints_gets_an_empty_brain():

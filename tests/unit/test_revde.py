@@ -89,26 +89,39 @@ def test_uniform_crossover_with_p_one_is_the_mutant():
 
 # --- schedule ------------------------------------------------------------------------------
 
-def test_first_ask_holds_x0_exactly_then_clipped_perturbations():
+def test_first_ask_holds_x0_exactly_then_unclipped_perturbations():
+    # The authors' schedule: x0 + N(0, sigma^2), sigma = 2 weight units (N(0, 1) in
+    # CPPN-output units under w = 2o - 1), not clipped into [-3, 1].
     x0 = np.array([0.3, -0.2, 0.95, -0.99])
     first = RevDEkNN(x0, np.random.default_rng(0)).ask()
     assert first.shape == (10, 4)
     assert np.array_equal(first[0], x0)
-    assert not np.any(np.all(first[1:] == x0, axis=1))
-    assert first[1:].min() >= -1.0 and first[1:].max() <= 1.0
+    noise = np.random.default_rng(0).normal(0.0, 2.0, size=(9, 4))
+    np.testing.assert_array_equal(first[1:], x0 + noise)
+    assert first[1:].max() > 1.0  # some leave the box: nothing clipped them
+
+
+def test_clip_initial_clips_the_first_perturbations():
+    x0 = np.array([0.3, -0.2, 0.95, -0.99])
+    params = RevDEParams(clip_initial=True)
+    first = RevDEkNN(x0, np.random.default_rng(0), params).ask()
+    assert np.array_equal(first[0], x0)
+    noise = np.random.default_rng(0).normal(0.0, 2.0, size=(9, 4))
+    np.testing.assert_array_equal(first[1:], np.clip(x0 + noise, -3.0, 1.0))
+    assert first[1:].min() >= -3.0 and first[1:].max() <= 1.0
 
 
 def test_x0_outside_the_bounds_is_assessed_as_given():
     # The learning delta compares against the inherited brain itself, even out of range.
     x0 = np.array([10.0, 0.0])
-    learner = RevDEkNN(x0, np.random.default_rng(0))
+    learner = RevDEkNN(x0, np.random.default_rng(0), RevDEParams(clip_initial=True))
     first = learner.ask()
     assert np.array_equal(first[0], x0)
-    assert first[1:, 0] == pytest.approx(np.ones(9))  # 10 + N(0, 1) < 1 needs a 9-sigma draw
+    assert first[1:, 0] == pytest.approx(np.ones(9))  # 10 + N(0, 4) < 1 needs a 4.5-sigma draw
 
 
 def test_every_candidate_respects_the_bounds():
-    params = RevDEParams(lower=-0.5, upper=0.25)
+    params = RevDEParams(lower=-0.5, upper=0.25, clip_initial=True)
     learner = RevDEkNN(np.full(6, 0.2), np.random.default_rng(5), params)
     asks = run(learner)
     everything = np.vstack(asks)
@@ -233,7 +246,7 @@ def test_the_same_seed_gives_the_same_asks():
 def test_crossover_that_keeps_the_parents_proposes_nothing_new():
     # p ~ 0: every candidate is the triplet member it was crossed with, a population member
     # already assessed, so each iteration passes without an assessment: X in total.
-    params = RevDEParams(crossover=1e-12, population=4, iterations=3)
+    params = RevDEParams(crossover=1e-12, population=4, iterations=3, clip_initial=True)
     learner = RevDEkNN(np.zeros(3), np.random.default_rng(0), params)
     asks = run(learner)
     assert [len(a) for a in asks] == [4]
@@ -307,7 +320,7 @@ def test_a_malformed_x0_is_an_error(x0):
     ("neighbours", 0),
     ("iterations", -1),
     ("init_sigma", 0.0), ("init_sigma", math.inf),
-    ("lower", 1.0), ("upper", -1.0), ("upper", math.nan),
+    ("lower", 1.0), ("upper", -3.0), ("upper", math.nan), ("clip_initial", 1),
 ])
 def test_params_reject_invalid_values_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):

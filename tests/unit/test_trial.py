@@ -53,8 +53,9 @@ def test_path_has_one_sample_every_0_2_s_from_start_to_end():
     np.testing.assert_allclose(out.path[:, 0], 0.2 * np.arange(26), rtol=0, atol=1e-12)
     assert out.path[0, 0] == 0.0 and out.path[-1, 0] == pytest.approx(5.0, abs=1e-12)
     assert out.sim_time == pytest.approx(5.0, abs=1e-12)
-    # The first sample is the start pose: the core at the origin, heading 0 (x forward).
-    np.testing.assert_allclose(out.path[0, 1:], [0.0, 0.0, 0.0], rtol=0, atol=1e-12)
+    # The first sample is the start pose: the core at the origin, its front along world +y
+    # (the authors' spawn heading, the default).
+    np.testing.assert_allclose(out.path[0, 1:], [0.0, 0.0, math.pi / 2], rtol=0, atol=1e-12)
     assert out.target == TARGET
 
 
@@ -172,7 +173,7 @@ def test_a_blow_up_is_an_unstable_trial_with_the_path_so_far():
     assert failure_time(out.error) == pytest.approx(0.125)
     assert out.sim_time == pytest.approx(0.125)
     # The path up to that point: the start sample only.
-    np.testing.assert_allclose(out.path, [[0.0, 0.0, 0.0, 0.0]], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.path, [[0.0, 0.0, 0.0, math.pi / 2]], rtol=0, atol=1e-12)
 
 
 def test_a_late_blow_up_keeps_the_path_up_to_the_failure():

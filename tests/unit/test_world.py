@@ -9,7 +9,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from tol_controller.body import load_body, robots_dir
+from tol_controller.body import load_body, parse_body, robots_dir
 from tol_controller.controller import JOINT_LIMIT
 from tol_sim.world import CORE_SIZE, PhysicsSettings, World, layout
 
@@ -72,9 +72,12 @@ def test_robot_starts_at_the_origin_resting_on_the_plane(worlds, robot):
     world = worlds(body)
     pos, orn = world.core_pose()
     np.testing.assert_allclose(pos, [0.0, 0.0, REST_HEIGHT], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(orn, [0.0, 0.0, 0.0, 1.0], rtol=0, atol=1e-12)
+    # The default spawn heading is the authors': the front faces world +y.
+    half = math.radians(90.0) / 2
+    np.testing.assert_allclose(orn, [0.0, 0.0, math.sin(half), math.cos(half)], rtol=0,
+                               atol=1e-12)
     x, y, heading = world.pose2d()
-    assert (x, y, heading) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert (x, y, heading) == pytest.approx((0.0, 0.0, math.pi / 2), abs=1e-12)
     assert world.time == 0.0 and world.steps == 0
     assert world.health() == ""
 
@@ -87,7 +90,7 @@ def test_a_neutral_robot_stays_put_for_one_second(worlds, robot):
     assert world.time == pytest.approx(1.0)
     pos, _ = world.core_pose()
     assert np.linalg.norm(pos - start) < 0.003  # a few millimetres of settling at most
-    assert abs(world.pose2d()[2]) < 0.01
+    assert abs(world.pose2d()[2] - math.pi / 2) < 0.01
     q, _, _ = world.joint_states()
     assert np.all(np.abs(q) < 0.01)             # the servos hold 0 rad
     assert world.health() == ""
@@ -145,9 +148,64 @@ def test_pose2d_is_the_core_centre_and_its_heading(worlds, robot):
 def test_a_hinge_follows_its_position_target(worlds):
     world = worlds()
     world.set_joint_targets(np.full(4, 0.5))
-    world.step(SECOND)
+    world.step(2 * SECOND)
     q, _, _ = world.joint_states()
+    # The front and back hinges lift the robot: a few mrad of sag under that load.
     np.testing.assert_allclose(q, 0.5, atol=0.02)
+
+
+ONE_HINGE = parse_body({"type": "core", "children": {"left": {
+    "type": "hinge", "rotation": 90, "children": {"front": {"type": "brick"}}}}})
+STEP_TIMES = np.array([0.05, 0.1, 0.2, 0.4, 1.0])
+
+
+def step_response(worlds, body, rate: float, gravity: float = 9.81) -> np.ndarray:
+    world = worlds(body, PhysicsSettings(physics_rate=rate, gravity=gravity))
+    world.set_joint_targets(np.full(len(body.joints), 0.5))
+    q = []
+    for t in STEP_TIMES:
+        world.step(int(round(t * rate)) - world.steps)
+        q.append(world.joint_states()[0][0])
+    return np.array(q)
+
+
+@pytest.mark.parametrize("rate", [120.0, 240.0, 480.0, 960.0])
+def test_an_unloaded_servo_is_the_authors_first_order_motor_at_every_rate(worlds, rate):
+    # dq/dt = 7.2 (u - q): q(t) = u (1 - exp(-7.2 t)), within 0.012 rad (half a servo period
+    # of 1/120 s) at every physics rate.
+    q = step_response(worlds, ONE_HINGE, rate, gravity=0.0)
+    expected = 0.5 * (1 - np.exp(-PhysicsSettings().servo_gain * STEP_TIMES))
+    np.testing.assert_allclose(q, expected, rtol=0, atol=0.012)
+
+
+def test_a_loaded_servo_responds_the_same_at_every_rate(worlds):
+    # The spider's front hinge lifts the robot. Its response at 120, 240 and 480 Hz stays
+    # within 0.04 rad of the 960 Hz one over a 1 s step (within 0.01 rad from 0.1 s on).
+    fine = step_response(worlds, SPIDER, 960.0)
+    for rate in (120.0, 240.0, 480.0):
+        q = step_response(worlds, SPIDER, rate)
+        np.testing.assert_allclose(q, fine, rtol=0, atol=0.04)
+        np.testing.assert_allclose(q[1:], fine[1:], rtol=0, atol=0.01)
+
+
+def test_the_servo_speed_is_capped(worlds):
+    # From -45 to +45 degrees the first-order law asks for 11 rad/s; the servo does 5.236.
+    world = worlds(ONE_HINGE, PhysicsSettings(gravity=0.0))
+    world.set_joint_targets([-JOINT_LIMIT])
+    world.step(SECOND)
+    world.set_joint_targets([JOINT_LIMIT])
+    world.step(12)  # 0.05 s
+    q, v, _ = world.joint_states()
+    assert q[0] + JOINT_LIMIT == pytest.approx(0.05 * PhysicsSettings().max_velocity, rel=0.1)
+    assert v[0] <= PhysicsSettings().max_velocity + 1e-6
+
+
+@pytest.mark.parametrize("heading", [0.0, 90.0, -135.0])
+def test_start_heading_turns_the_spawn_pose(worlds, heading):
+    world = worlds(SPIDER, PhysicsSettings(start_heading=heading))
+    x, y, theta = world.pose2d()
+    assert (x, y) == pytest.approx((0.0, 0.0), abs=1e-12)
+    assert theta == pytest.approx(math.radians(heading), abs=1e-12)
 
 
 @pytest.mark.parametrize("target", [3.0, -3.0])
@@ -155,7 +213,7 @@ def test_a_target_beyond_the_joint_limit_is_clamped_to_it(worlds, target):
     # 45 degrees = 0.785 rad, whatever the request.
     world = worlds()
     world.set_joint_targets(np.full(4, target))
-    world.step(SECOND)
+    world.step(2 * SECOND)
     q, _, _ = world.joint_states()
     np.testing.assert_allclose(q, math.copysign(JOINT_LIMIT, target), atol=0.02)
     assert np.all(np.abs(q) <= JOINT_LIMIT + 0.005)
@@ -164,7 +222,7 @@ def test_a_target_beyond_the_joint_limit_is_clamped_to_it(worlds, target):
 def test_a_configured_joint_limit_clamps_the_targets(worlds):
     world = worlds(settings=PhysicsSettings(joint_limit=0.3))
     world.set_joint_targets(np.full(4, 3.0))
-    world.step(SECOND)
+    world.step(2 * SECOND)
     q, _, _ = world.joint_states()
     np.testing.assert_allclose(q, 0.3, atol=0.02)
 
@@ -172,7 +230,7 @@ def test_a_configured_joint_limit_clamps_the_targets(worlds):
 def test_a_nan_target_holds_the_joint_at_zero(worlds):
     world = worlds()
     world.set_joint_targets([float("nan"), 0.5, float("nan"), 0.5])
-    world.step(SECOND)
+    world.step(2 * SECOND)
     q, _, _ = world.joint_states()
     np.testing.assert_allclose(q, [0.0, 0.5, 0.0, 0.5], atol=0.02)
     assert world.health() == ""
@@ -213,7 +271,8 @@ NAN = float("nan")
     ("physics_rate", 0), ("physics_rate", -240.0), ("physics_rate", NAN),
     ("physics_rate", float("inf")), ("max_effort", 0.0), ("max_velocity", -1.0),
     ("joint_limit", 0.0), ("max_speed", NAN), ("max_height", -1.0),
-    ("servo_position_gain", 0.0), ("servo_velocity_gain", NAN),
+    ("servo_gain", 0.0), ("servo_rate", NAN), ("servo_tracking", -1.0),
+    ("start_heading", NAN), ("start_heading", "north"),
     ("friction", -0.1), ("friction", NAN), ("gravity", -9.81), ("gravity", float("inf")),
     ("solver_iterations", 0), ("solver_iterations", 2.5),
 ])

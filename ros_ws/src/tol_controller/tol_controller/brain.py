@@ -25,9 +25,6 @@ import numpy as np
 
 from tol_controller.body import Body, BodyError, read_structured_file
 
-# The weight range CPPN outputs and learning use (SPEC-NOTES: symmetric [-1, 1]).
-WEIGHT_RANGE = (-1.0, 1.0)
-
 
 class BrainError(ValueError):
     """A brain that is malformed or does not fit its body."""

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from tol_controller.controller import ControllerSettings
+from tol_evolution.decode import DEFAULT_GAIT_SCALE, GaitScale
 from tol_evolution.ea import EAParams, require_int, require_number, require_probability
 from tol_evolution.fitness import TARGET_DIRECTIONS_DEG, TARGET_DISTANCE, FitnessParams
 from tol_evolution.revde import RevDEParams
@@ -88,7 +89,8 @@ class GenomeParams:
 
     max_modules: int = 10                      # including the core
     choose: str = "highest"                    # which CPPN output score wins
-    weight_range: tuple[float, float] = (-1.0, 1.0)   # brain CPPN output -> CPG weight
+    # Brain CPPN output -> CPG weight: a name of decode.GAIT_SCALES or a range [low, high].
+    gait_scale: str | tuple[float, float] = DEFAULT_GAIT_SCALE
     neat: Mapping[str, float | int] = field(default_factory=lambda: NEAT_DEFAULTS)
 
     def __post_init__(self) -> None:
@@ -97,15 +99,47 @@ class GenomeParams:
         if self.choose not in CHOOSE_RULES:
             raise ValueError(f"choose: unknown value {self.choose!r} (expected "
                              f"{' or '.join(CHOOSE_RULES)})")
-        bounds = self.weight_range
-        if not (isinstance(bounds, (list, tuple)) and len(bounds) == 2):
-            raise ValueError(f"weight_range: must be a list [low, high], got {bounds!r}")
-        low = require_number("weight_range[0]", bounds[0])
-        high = require_number("weight_range[1]", bounds[1])
-        if not low < high:
-            raise ValueError(f"weight_range: low must be < high, got {list(bounds)!r}")
-        object.__setattr__(self, "weight_range", (low, high))
+        try:
+            scale = GaitScale.of(self.gait_scale)
+        except ValueError as exc:
+            raise ValueError(f"gait_scale: {exc}") from None
+        if not isinstance(self.gait_scale, str):
+            object.__setattr__(self, "gait_scale", (scale.low, scale.high))
         object.__setattr__(self, "neat", MappingProxyType(_check_neat(self.neat)))
+
+    @property
+    def scale(self) -> GaitScale:
+        """The gait scale: how a brain CPPN output becomes a weight, and learning's box."""
+        return GaitScale.of(self.gait_scale)
+
+
+# Learning's initial perturbations: the authors' N(0, 1) in CPPN-output units, which the gait
+# scale turns into weight units (sigma 2 for w = 2o - 1).
+INIT_SIGMA_OUTPUT = 1.0
+# RevDEknn keys that derive from genome.gait_scale (never set apart from it).
+DERIVED_LEARNING_KEYS: tuple[str, ...] = ("lower", "upper", "init_sigma")
+
+
+def learning_params(raw: Mapping[str, Any], scale: GaitScale) -> RevDEParams:
+    """The RevDEknn settings of a config: ``raw`` with the bounds and the perturbation scale
+    derived from the gait scale. A config that sets them to anything else is refused, naming
+    the keys: inherited and learned brains must live in the same box."""
+    derived = {"lower": scale.low, "upper": scale.high,
+               "init_sigma": scale.sigma(INIT_SIGMA_OUTPUT)}
+    apart = [k for k in DERIVED_LEARNING_KEYS
+             if k in raw and not (_is_real(raw[k]) and float(raw[k]) == derived[k])]
+    if apart:
+        given = ", ".join(f"learning.{k} = {raw[k]!r}" for k in apart)
+        want = ", ".join(f"{k} = {derived[k]:g}" for k in apart)
+        raise ConfigError(
+            f"{given}: set apart from genome.gait_scale ({scale.name}: weights in "
+            f"[{scale.low:g}, {scale.high:g}], which gives {want}); learning's bounds and "
+            f"perturbation scale derive from the gait scale: change genome.gait_scale instead")
+    return _params(RevDEParams, {**raw, **derived}, "learning")
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _check_neat(neat: Any) -> dict[str, float | int]:
@@ -330,15 +364,16 @@ def _build(tree: Mapping[str, Any]) -> ExperimentConfig:
         schedule.of(physics_class(**physics), ControllerSettings(**controller))
     except ValueError as exc:
         raise ConfigError(f"physics.physics_rate, controller.control_rate: {exc}") from None
+    genome = _params(GenomeParams, _mapping(tree, "genome"), "genome")
     return ExperimentConfig(
         name=name,
         evolution=_params(EAParams, _mapping(tree, "evolution"), "evolution"),
-        learning=_params(RevDEParams, _mapping(tree, "learning"), "learning"),
+        learning=learning_params(_mapping(tree, "learning"), genome.scale),
         trial=_params(TrialParams, _mapping(tree, "trial"), "trial"),
         physics=MappingProxyType(physics),
         controller=MappingProxyType(controller),
         fitness=MappingProxyType(_settings(FitnessParams, _mapping(tree, "fitness"), "fitness")),
-        genome=_params(GenomeParams, _mapping(tree, "genome"), "genome"),
+        genome=genome,
     )
 
 

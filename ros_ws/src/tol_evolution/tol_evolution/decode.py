@@ -10,7 +10,8 @@ rotation. A candidate whose cell is taken is not placed (its branch ends); growt
 
 Brain (paper, "Genotype of brain"): the CPPN's inputs are the grid cells of two joints; a joint's
 internal weight is the output at (cell_i, cell_i), a neighbour pair's coupling the output at
-(cell_i, cell_j) with i < j. The output, in [-1, 1], is mapped linearly onto ``weight_range``.
+(cell_i, cell_j) with i < j. The output o, in [-1, 1], becomes a weight by the gait scale
+(``GaitScale``): the authors' 2o - 1 by default (weights in [-3, 1]).
 
 Both decoders are deterministic functions of the genome.
 """
@@ -19,7 +20,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Union
 
 import numpy as np
 
@@ -33,7 +36,7 @@ from tol_controller.body import (
     face_cell,
     parse_body,
 )
-from tol_controller.brain import WEIGHT_RANGE, Brain
+from tol_controller.brain import Brain
 from tol_evolution.cppn import Genome, NeatParams
 
 # Body CPPN: inputs (after the bias) x, y, z, depth; outputs brick, hinge, empty, rot 0, rot 90.
@@ -48,6 +51,66 @@ BRAIN_OUTPUTS = 1
 MAX_MODULES = 10
 # "highest" is the paper's rule; "lowest" is what the authors' code did.
 CHOICES = ("highest", "lowest")
+
+# Named gait scales: the weight range a brain CPPN output o in [-1, 1] is mapped onto. One CPG
+# oscillates at |w| rad/s, so the range sets how fast gaits can be (SPEC-NOTES, "Weight scale").
+GAIT_SCALES: dict[str, tuple[float, float]] = {
+    "authors": (-3.0, 1.0),    # the authors' code: w = 2 o - 1
+    "symmetric": (-3.0, 3.0),  # the same span centred on 0: w = 3 o
+    "unit": (-1.0, 1.0),       # w = o (this project's first default; gaits crawl)
+}
+DEFAULT_GAIT_SCALE = "authors"
+GaitScaleSpec = Union[str, Sequence[float], "GaitScale"]
+
+
+@dataclass(frozen=True)
+class GaitScale:
+    """How a brain CPPN output o in [-1, 1] becomes a CPG weight: w = offset + slope o, so o
+    spans [low, high]. The one source of the weight range: decoding maps onto it, and learning
+    takes its bounds (``low``, ``high``) and its perturbation scale (``slope`` x a sigma in
+    CPPN-output units) from it, so inherited and learned brains live in the same box."""
+
+    name: str
+    low: float
+    high: float
+
+    @classmethod
+    def of(cls, spec: GaitScaleSpec) -> GaitScale:
+        """A named scale (``authors``, ``symmetric``, ``unit``) or an explicit [low, high]."""
+        if isinstance(spec, GaitScale):
+            return spec
+        if isinstance(spec, str):
+            if spec not in GAIT_SCALES:
+                raise ValueError(f"unknown gait scale {spec!r} (expected "
+                                 f"{', '.join(GAIT_SCALES)} or a range [low, high])")
+            return cls(spec, *GAIT_SCALES[spec])
+        if not (isinstance(spec, (list, tuple)) and len(spec) == 2):
+            raise ValueError(f"a gait scale is a name ({', '.join(GAIT_SCALES)}) or a range "
+                             f"[low, high], got {spec!r}")
+        low, high = spec
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                   for v in (low, high)) or not low < high:
+            raise ValueError(f"a gait scale range [low, high] needs finite numbers with "
+                             f"low < high, got {list(spec)!r}")
+        return cls(f"[{float(low):g}, {float(high):g}]", float(low), float(high))
+
+    @property
+    def slope(self) -> float:
+        """Weight units per unit of CPPN output."""
+        return (self.high - self.low) / 2.0
+
+    @property
+    def offset(self) -> float:
+        """The weight of a CPPN output of 0."""
+        return (self.high + self.low) / 2.0
+
+    def weight(self, output: float) -> float:
+        """The weight of one CPPN output (clipped into [-1, 1] first)."""
+        return self.offset + self.slope * min(max(float(output), -1.0), 1.0)
+
+    def sigma(self, output_sigma: float) -> float:
+        """A standard deviation in CPPN-output units, in weight units."""
+        return self.slope * output_sigma
 
 
 def initial_body_genome(rng: np.random.Generator, params: NeatParams | None = None) -> Genome:
@@ -111,20 +174,13 @@ def decode_body(genome: Genome, max_modules: int = MAX_MODULES, choose: str = "h
 
 
 def decode_brain(genome: Genome, body: Body,
-                 weight_range: tuple[float, float] = WEIGHT_RANGE) -> Brain:
-    """The CPG weights a brain genome gives ``body``. An output o in [-1, 1] (clipped there,
-    which only matters for a linear output) becomes mid + half * o, so the default [-1, 1]
-    keeps o exactly and (-3, 1) reproduces the authors' 2o - 1."""
+                 gait_scale: GaitScaleSpec = DEFAULT_GAIT_SCALE) -> Brain:
+    """The CPG weights a brain genome gives ``body``: each output o in [-1, 1] (clipped there,
+    which only matters for a linear output) mapped by the gait scale (default the authors'
+    2o - 1; ``unit`` keeps o exactly)."""
     _check_shape(genome, BRAIN_INPUTS, BRAIN_OUTPUTS, "brain")
-    low, high = (float(v) for v in weight_range)
-    if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-        raise ValueError(f"weight_range must be finite (low, high) with low <= high, got "
-                         f"{weight_range!r}")
-    mid, half = (low + high) / 2.0, (high - low) / 2.0
+    scale = GaitScale.of(gait_scale)
     cells = [j.cell for j in body.joints]
     queries = [(i, i) for i in range(len(cells))] + list(body.pairs)
-    weights = []
-    for i, j in queries:
-        out = float(genome.activate([*cells[i], *cells[j]])[0])
-        weights.append(mid + half * min(max(out, -1.0), 1.0))
+    weights = [scale.weight(genome.activate([*cells[i], *cells[j]])[0]) for i, j in queries]
     return Brain.from_weights(body, weights)

@@ -71,7 +71,8 @@ def evaluate(body_file: str, brain_file: str | None, directions: list[float],
             trials.append(trial_report(outcome, d))
     finally:
         runner.close()
-    header = {"robot": body.name, "body_file": str(body_path), "duration": duration}
+    header = {"robot": body.name, "body_file": str(body_path), "duration": duration,
+              "start_heading": physics.start_heading}
     if len(trials) == 1:
         return {**header, **trials[0]}
     return {**header, "fitness": float(sum(t["fitness"] for t in trials) / len(trials)),
@@ -91,6 +92,9 @@ def main(argv: list[str] | None = None) -> None:
                     help="target distance from the origin, m (default 10)")
     ap.add_argument("--duration", type=float, default=50.0, help="seconds per trial (50)")
     ap.add_argument("--physics-rate", type=float, default=PhysicsSettings.physics_rate)
+    ap.add_argument("--start-heading", type=float, default=PhysicsSettings.start_heading,
+                    metavar="DEG", help="the robot's front at spawn, degrees from world +x "
+                    f"(default {PhysicsSettings.start_heading:g}: the authors', facing +y)")
     ap.add_argument("--control-rate", type=float, default=ControllerSettings.control_rate)
     ap.add_argument("--integrator", default=ControllerSettings.integrator)
     ap.add_argument("--indent", type=int, default=None, help="pretty-print the JSON")
@@ -100,7 +104,8 @@ def main(argv: list[str] | None = None) -> None:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ValueError(f"--duration must be a positive number of seconds, got "
                              f"{args.duration}")
-        physics = PhysicsSettings(physics_rate=args.physics_rate)
+        physics = PhysicsSettings(physics_rate=args.physics_rate,
+                                  start_heading=args.start_heading)
         control = ControllerSettings(control_rate=args.control_rate, integrator=args.integrator)
         result = evaluate(args.body, args.brain, directions, args.duration, physics, control,
                           args.distance)

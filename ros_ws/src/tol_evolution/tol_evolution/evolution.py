@@ -126,7 +126,7 @@ class EvolutionRun:
         g = self.cfg.genome
         body = decode.decode_body(c.genome.body, max_modules=g.max_modules, choose=g.choose,
                                   name=f"robot-{c.id}")
-        brain = decode.decode_brain(c.genome.brain, body, weight_range=tuple(g.weight_range))
+        brain = decode.decode_brain(c.genome.brain, body, gait_scale=g.scale)
         return body, brain.weights
 
     # -- recording ---------------------------------------------------------------------

@@ -33,10 +33,11 @@ from tol_sim.trial import TrialRunner
 
 def worker_params(cfg) -> list[str]:
     """The physics and controller settings of the config, as sim_node parameters."""
-    p, c = cfg.physics_settings(), cfg.controller_settings()
-    return [f"physics_rate:={p.physics_rate}", f"solver_iterations:={p.solver_iterations}",
-            f"friction:={p.friction}", f"control_rate:={c.control_rate}",
-            f"integrator:={c.integrator}", f"steering_exponent:={c.steering_exponent}"]
+    c = cfg.controller_settings()
+    # Every physics setting (sim_node declares them all), so a worker's world is the config's.
+    physics = [f"{key}:={value!r}" for key, value in cfg.physics.items()]
+    return physics + [f"control_rate:={c.control_rate}", f"integrator:={c.integrator}",
+                      f"steering_exponent:={c.steering_exponent}"]
 
 
 def run_experiment(node: Node | None, preset: str, mode: str, seed: int, workers: int,

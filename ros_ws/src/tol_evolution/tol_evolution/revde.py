@@ -11,7 +11,8 @@ The schedule, with X = population, g = iterations (defaults: 10 + 10 x 10 = 110 
 
 1. First ask: X candidates, x0 itself (candidate 0, unperturbed and unclipped, so the learning
    delta is measured against the inherited brain) and X - 1 Gaussian perturbations
-   x0 + N(0, sigma^2), clipped to [lower, upper]. Their fitness is the initial population.
+   x0 + N(0, sigma^2), not clipped (the authors' code; about a quarter of them leave the
+   bounds) unless ``clip_initial``. Their fitness is the initial population.
 2. Each of g iterations: triplet n (n = 0..X-1) is (x_n, x_j, x_k) with j != k drawn uniformly
    without replacement from the other X - 1 members, so every member is the base of one triplet
    (as in the authors' code) and no triplet uses a member twice. R maps it to (y1, y2, y3);
@@ -53,8 +54,14 @@ class RevDEParams:
     crossover: p in (0, 1], probability that a dimension comes from the mutant y.
     neighbours: K of the KNN surrogate (capped at the number of points assessed so far).
     iterations: g >= 0 RevDE iterations after the initial population.
-    init_sigma: > 0, standard deviation of the perturbations of x0 in the first population.
-    lower, upper: weight bounds, lower < upper; every candidate except x0 is clipped into them.
+    init_sigma: > 0, standard deviation of the perturbations of x0 in the first population,
+        in weight units (the authors' sigma = 1 in CPPN-output units is 2 after w = 2o - 1).
+    lower, upper: weight bounds, lower < upper; every RevDE candidate is clipped into them.
+    clip_initial: clip the first population's perturbations too (the authors did not).
+
+    In an experiment, lower, upper and init_sigma derive from the genome's gait scale
+    (tol_evolution.decode.GaitScale; the config refuses values set apart from it). The defaults
+    are those of the authors' scale, w = 2o - 1 in [-3, 1].
     """
 
     population: int = 10
@@ -62,9 +69,10 @@ class RevDEParams:
     crossover: float = 0.9
     neighbours: int = 3
     iterations: int = 10
-    init_sigma: float = 1.0
-    lower: float = -1.0
+    init_sigma: float = 2.0
+    lower: float = -3.0
     upper: float = 1.0
+    clip_initial: bool = False
 
     def __post_init__(self) -> None:
         """Validate every field; the ValueError starts with the field's name (the experiment
@@ -84,6 +92,8 @@ class RevDEParams:
         object.__setattr__(self, "upper", require_number("upper", self.upper))
         if not self.lower < self.upper:
             raise ValueError(f"upper: must be > lower ({self.lower:g}), got {self.upper:g}")
+        if not isinstance(self.clip_initial, bool):
+            raise ValueError(f"clip_initial: must be true or false, got {self.clip_initial!r}")
 
     @property
     def assessments(self) -> int:
@@ -257,7 +267,10 @@ class RevDEkNN:
             return self.x0[np.newaxis, :].copy()
         n = self.params.population - 1
         noise = self._rng.normal(0.0, self.params.init_sigma, size=(n, self.dim))
-        return np.vstack([self.x0, self._clip(self.x0 + noise)])
+        perturbed = self.x0 + noise
+        if self.params.clip_initial:
+            perturbed = self._clip(perturbed)
+        return np.vstack([self.x0, perturbed])
 
     def _start_population(self, x: np.ndarray, f: np.ndarray) -> None:
         size = self.params.population

@@ -18,6 +18,7 @@ tol_sim.world / tol_sim.trial; this file is wiring.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -25,6 +26,7 @@ import time
 import numpy as np
 import rclpy
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -51,16 +53,26 @@ _STATUS = {STATUS_OK: TrialResult.STATUS_OK, STATUS_UNSTABLE: TrialResult.STATUS
            STATUS_INVALID: TrialResult.STATUS_INVALID}
 
 
+def _number_parameter(node: Node, name: str, kind: str) -> float | int:
+    """Declare one PhysicsSettings field as a parameter (every field is one, with the class's
+    default); a float field also takes an integer (``-p start_heading:=90``)."""
+    default = getattr(PhysicsSettings, name)
+    if kind == "int":
+        return int(node.declare_parameter(name, default).value)
+    value = node.declare_parameter(name, float(default),
+                                   ParameterDescriptor(dynamic_typing=True)).value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"parameter {name} must be a number, got {value!r}")
+    return float(value)
+
+
 class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_node")
         p = self.declare_parameter
         self.robot_param = p("robot", "spider").value
-        physics = PhysicsSettings(
-            physics_rate=float(p("physics_rate", float(PhysicsSettings.physics_rate)).value),
-            solver_iterations=int(p("solver_iterations", PhysicsSettings.solver_iterations).value),
-            friction=float(p("friction", float(PhysicsSettings.friction)).value),
-        )
+        physics = PhysicsSettings(**{f.name: _number_parameter(self, f.name, f.type)
+                                     for f in dataclasses.fields(PhysicsSettings)})
         control = ControllerSettings(
             control_rate=float(p("control_rate", float(ControllerSettings.control_rate)).value),
             integrator=str(p("integrator", ControllerSettings.integrator).value),

@@ -32,6 +32,11 @@ HINGE_SERVO_MASS = 0.009
 # Servo: max effort (N m) and speed (rad/s) of the active hinge.
 SERVO_MAX_EFFORT = 0.1766
 SERVO_MAX_VELOCITY = 5.236
+# Servo stiffness (1/s): commanded joint velocity per radian of position error.
+SERVO_GAIN = 0.9 / 0.125
+# The robot's spawn heading (deg, counter-clockwise from world +x): the authors' robot faced
+# world +y, so the targets at world 0, 120, 240 deg begin at -90, +30, +150 deg from its front.
+START_HEADING_DEG = 90.0
 
 _COLOURS = {CORE: (1.0, 0.85, 0.1, 1.0), BRICK: (0.2, 0.45, 0.9, 1.0),
             HINGE: (0.9, 0.3, 0.2, 1.0)}
@@ -47,27 +52,45 @@ class PhysicsSettings:
     # hovering within 2 cm of the ground a contact to solve, about 20 % of the step time.
     contact_threshold: float = 0.002
     friction: float = 1.0                # lateral friction of modules and ground
-    servo_position_gain: float = 0.3     # PyBullet position-control gain of the servos
-    servo_velocity_gain: float = 1.0
+    # Servo (SPEC-NOTES, the authors' motor): the joint follows its command as a first-order
+    # servo, velocity = servo_gain x (command - position), capped at max_velocity, torque <=
+    # max_effort, time constant 1 / servo_gain (0.139 s) whatever the physics rate. 0.9 / 0.125
+    # s is the authors' clamp(0.9 error, +-1) / 0.125 s (its 8 rad/s clamp lies above
+    # max_velocity). See ``World._servo_update`` and docs/physics.md.
+    servo_gain: float = SERVO_GAIN
+    servo_rate: float = 120.0            # Hz: updates of the servo model (whole physics steps)
+    # Stiffness (1/s) with which the physics motor tracks the servo model's position; PyBullet
+    # applies it per step, so World passes servo_tracking / physics_rate.
+    servo_tracking: float = 120.0
     max_effort: float = SERVO_MAX_EFFORT
     max_velocity: float = SERVO_MAX_VELOCITY
     joint_limit: float = JOINT_LIMIT
     gravity: float = 9.81
+    start_heading: float = START_HEADING_DEG   # deg, yaw of the core's front at spawn
     # Blow-up detection: the trial stops and reports when any of these is crossed.
     max_speed: float = 5.0               # m/s of the core (servos move a robot << 1 m/s)
     max_height: float = 1.0              # m above the ground (the robot left it)
 
     def __post_init__(self) -> None:
         for name in ("physics_rate", "contact_threshold", "max_effort", "max_velocity",
-                     "joint_limit", "max_speed", "max_height", "servo_position_gain",
-                     "servo_velocity_gain"):
+                     "joint_limit", "max_speed", "max_height", "servo_gain", "servo_rate",
+                     "servo_tracking"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"physics setting {name} must be a positive number, got {v!r}")
+        if not (isinstance(self.start_heading, (int, float))
+                and not isinstance(self.start_heading, bool)
+                and math.isfinite(self.start_heading)):
+            raise ValueError(f"physics setting start_heading must be a finite angle in degrees, "
+                             f"got {self.start_heading!r}")
         for name in ("friction", "gravity"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"physics setting {name} must be >= 0, got {v!r}")
+        if self.servo_tracking > self.physics_rate:
+            raise ValueError(f"physics setting servo_tracking ({self.servo_tracking:g} 1/s) must "
+                             f"be <= physics_rate ({self.physics_rate:g} Hz): PyBullet's "
+                             f"per-step gain would exceed 1")
         if not (isinstance(self.solver_iterations, int) and self.solver_iterations > 0):
             raise ValueError(f"physics setting solver_iterations must be a positive integer, "
                              f"got {self.solver_iterations!r}")
@@ -204,8 +227,8 @@ class World:
 
     # -- construction -------------------------------------------------------------------
     def reset(self) -> None:
-        """Rebuild the world: robot at the origin, identity orientation, resting on the plane,
-        joints at 0. A rebuilt world replays exactly (no solver state carried over)."""
+        """Rebuild the world: robot at the origin, its front along ``start_heading``, resting on
+        the plane, joints at 0. A rebuilt world replays exactly (no solver state carried over)."""
         c, s = self._client, self.settings
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -s.gravity, physicsClientId=c)
@@ -224,6 +247,9 @@ class World:
                                      physicsClientId=c)
         for li in range(-1, len(self._links) - 1):
             pb.changeDynamics(self.robot, li, lateralFriction=s.friction, physicsClientId=c)
+        self._steps_per_servo = s.steps_per(1.0 / s.servo_rate, "the servo period")
+        self._servo_decay = 1.0 - math.exp(-s.servo_gain / s.servo_rate)
+        self._reference = np.zeros(len(self.joint_indices))
         self.set_joint_targets(np.zeros(len(self.joint_indices)))
         self.steps = 0
 
@@ -270,12 +296,14 @@ class World:
             inertial.append([float(v) for v in com])
             parents.append(link.parent)
         n = len(masses)
+        # The core's centre at the origin, its front along start_heading.
+        yaw = math.radians(self.settings.start_heading)
         return pb.createMultiBody(
             baseMass=base_mass, baseCollisionShapeIndex=base_col, baseVisualShapeIndex=base_vis,
             # basePosition is the base link frame (the core's centre); the child link poses are
             # relative to their parent's link frame (checked against getLinkState).
             basePosition=[0.0, 0.0, float(-lowest)],
-            baseOrientation=[0, 0, 0, 1],
+            baseOrientation=[0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)],
             baseInertialFramePosition=[float(v) for v in base_com],
             linkMasses=masses, linkCollisionShapeIndices=cols, linkVisualShapeIndices=viss,
             linkPositions=positions, linkOrientations=orns,
@@ -287,21 +315,48 @@ class World:
 
     # -- stepping and state -------------------------------------------------------------
     def set_joint_targets(self, positions: np.ndarray) -> None:
-        """Position targets (rad) for the servos, clamped to the joint limits."""
+        """Commands (rad) for the servos, clamped to the joint limits; the servos move toward
+        them from the next servo update on."""
+        s = self.settings
+        self._command = np.clip(np.nan_to_num(np.asarray(positions, dtype=float)),
+                                -s.joint_limit, s.joint_limit)
+
+    def _servo_update(self) -> None:
+        """One servo period T of the authors' first-order motor, rate-independent.
+
+        The servo model's position r moves toward the command u as dr/dt = k (u - r), k =
+        servo_gain, solved exactly over T and capped at max_velocity; PyBullet's position motor
+        (torque <= max_effort) then tracks r with a stiff gain and r's velocity as feedforward.
+        Driving PyBullet's motor at the servo's own soft gain instead lets the constraint
+        solver sag under load (0.13 rad at 240 Hz with 10 iterations, and more the coarser the
+        step), which would make the servo depend on the physics rate."""
         s, c = self.settings, self._client
-        targets = np.clip(np.nan_to_num(np.asarray(positions, dtype=float)), -s.joint_limit,
-                          s.joint_limit)
-        for j, q in zip(self.joint_indices, targets):
-            pb.setJointMotorControl2(self.robot, j, pb.POSITION_CONTROL, targetPosition=float(q),
-                                     force=s.max_effort, maxVelocity=s.max_velocity,
-                                     positionGain=s.servo_position_gain,
-                                     velocityGain=s.servo_velocity_gain, physicsClientId=c)
+        if not self.joint_indices:
+            return
+        period = 1.0 / s.servo_rate
+        delta = (self._command - self._reference) * self._servo_decay
+        delta = np.clip(delta, -s.max_velocity * period, s.max_velocity * period)
+        # r over the period is a ramp: track its midpoint, with its slope as feedforward.
+        middle = self._reference + delta / 2
+        self._reference = self._reference + delta
+        n = len(self.joint_indices)
+        pb.setJointMotorControlArray(
+            self.robot, self.joint_indices, pb.POSITION_CONTROL,
+            targetPositions=middle.tolist(),
+            targetVelocities=(delta / period).tolist(), forces=[s.max_effort] * n,
+            # PyBullet applies positionGain per step: the velocity it asks for is
+            # gain x error / dt + the target velocity.
+            positionGains=[s.servo_tracking * s.dt] * n, velocityGains=[1.0] * n,
+            physicsClientId=c)
 
     def step(self, n: int = 1) -> None:
         c = self._client
+        per_servo = self._steps_per_servo
         for _ in range(n):
+            if self.steps % per_servo == 0:
+                self._servo_update()
             pb.stepSimulation(physicsClientId=c)
-        self.steps += n
+            self.steps += 1
 
     @property
     def time(self) -> float:

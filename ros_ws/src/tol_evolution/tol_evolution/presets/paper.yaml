@@ -26,15 +26,18 @@ learning:                # RevDEknn
   crossover: 0.9         # CR
   neighbours: 3          # K
   iterations: 10         # g
-  init_sigma: 1.0        # Gaussian perturbations of the inherited weights
-  lower: -1.0
-  upper: 1.0
+  clip_initial: false    # the authors did not clip the first population's perturbations
+  # lower, upper and init_sigma derive from genome.gait_scale (the learner's box is the
+  # genome's weight range; the perturbations are N(0, 1) in CPPN-output units, i.e. sigma 2 in
+  # weights for the authors' scale). A file that sets them apart from it is refused.
 trial:
   duration: 50.0         # s per trial
   target_directions_deg: [0.0, 120.0, 240.0]
   target_distance: 10.0  # m
 physics:                 # tol_sim.world.PhysicsSettings (docs/physics.md)
   physics_rate: 240.0
+  servo_gain: 7.2        # 1/s: the authors' servo, joint velocity = 0.9 error / 0.125 s
+  start_heading: 90.0    # deg: the authors' robot faced world +y (targets at -90, +30, +150)
   solver_iterations: 10
   contact_threshold: 0.002
   friction: 1.0
@@ -49,7 +52,10 @@ fitness:                 # tol_evolution.fitness.FitnessParams, equation 8
 genome:
   max_modules: 10        # including the core
   choose: highest        # the highest CPPN output wins (the authors' code: lowest)
-  weight_range: [-1.0, 1.0]
+  # Gait scale: how a brain CPPN output o in [-1, 1] becomes a CPG weight. authors: 2o - 1
+  # (weights in [-3, 1], the authors' code); symmetric: 3o ([-3, 3]); unit: o ([-1, 1]); or an
+  # explicit range [low, high]. One CPG oscillates at |w| rad/s: this sets how fast gaits are.
+  gait_scale: authors
   neat:                  # CPPN mutation (the authors' MultiNEAT settings; cppn.NeatParams)
     add_connection: 0.08
     add_node: 0.01
