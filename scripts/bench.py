@@ -24,7 +24,7 @@ from tol_evolution.fitness import TARGET_DIRECTIONS_RAD, mean_fitness, score_pat
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
 
-ROBOTS = ("spider", "snake", "gecko")
+ROBOTS = ("spider", "snake", "gecko", "lizard")
 DURATION = 50.0
 
 

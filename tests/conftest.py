@@ -14,7 +14,7 @@ import pytest
 from tol_controller.body import Body, load_body, resolve_robot_file
 from tol_controller.brain import Brain
 
-EXAMPLES = ("spider", "snake", "gecko")
+EXAMPLES = ("spider", "snake", "gecko", "lizard")
 
 
 # Builders of description trees, for tests that draw bodies by hand.

@@ -12,7 +12,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosproc import client, nodes
 from sensor_msgs.msg import JointState
 
-from tol_controller.body import brain_file_for, load_body, resolve_robot_file
+from tol_controller.body import DEFAULT_ROBOT, brain_file_for, load_body, resolve_robot_file
 from tol_controller.brain import load_brain
 from tol_controller.messages import stamp_seconds
 from tol_controller.steering import yaw_from_quaternion
@@ -38,7 +38,7 @@ def test_default_nodes_walk_the_example_robot_and_topics_carry_the_documented_ty
         assert types["/odom"] == ["nav_msgs/msg/Odometry"]
         assert types["/clock"] == ["rosgraph_msgs/msg/Clock"]
         assert types["/target"] == ["geometry_msgs/msg/PointStamped"]
-        body = load_body(resolve_robot_file("spider"))
+        body = load_body(resolve_robot_file(DEFAULT_ROBOT))
         assert list(commands[-1].name) == body.joint_names
         assert any(abs(q) > 0.05 for m in commands for q in m.position), "no joint moves"
         assert all(abs(q) <= math.radians(45) + 1e-9 for m in commands for q in m.position)

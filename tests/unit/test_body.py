@@ -22,7 +22,7 @@ from tol_controller.body import (
 )
 from tol_controller.steering import AXIS, LEFT, RIGHT
 
-SHIPPED = ("spider", "snake", "gecko")
+SHIPPED = ("spider", "snake", "gecko", "lizard")
 
 
 def cells(body):
@@ -589,6 +589,19 @@ def test_shipped_robot_loads_with_4_to_10_modules_and_2_joints(name):
     # JSON, 2-space indent.
     text = path.read_text()
     assert text == json.dumps(json.loads(text), indent=2) + "\n"
+
+
+def test_shipped_lizard_layout():
+    # Two-hinge front legs (row about a vertical axis, then lift) with feet, and a rowing hinge
+    # on each side of a back brick: three joints per side, none on the axis, so the steering
+    # policy can slow a whole side. Ten modules: inside the evolutionary search space.
+    body = load_body(resolve_robot_file("lizard"))
+    assert len(body.modules) == 10
+    assert body.joint_names == ["joint_left", "joint_right", "joint_back_left",
+                                "joint_back_right", "joint_left_front", "joint_right_front"]
+    # The back brick faces backwards: its "left" face is on the body's right.
+    assert body.sides.tolist() == [LEFT, RIGHT, RIGHT, LEFT, LEFT, RIGHT]
+    assert [j.vertical_axis for j in body.joints] == [True, True, True, True, False, False]
 
 
 def test_shipped_spider_layout():

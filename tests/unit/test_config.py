@@ -100,14 +100,17 @@ def test_quick_preset_is_the_paper_scaled_down():
     assert (cfg.evolution.population, cfg.evolution.offspring,
             cfg.evolution.generations) == (12, 6, 4)
     assert (cfg.learning.population, cfg.learning.iterations) == (6, 4)
-    assert cfg.trial.duration == 20.0
-    assert cfg.fitness["min_progress"] == pytest.approx(0.10 * 20 / 50)
+    assert cfg.trial.duration == 30.0
+    assert cfg.fitness["min_progress"] == pytest.approx(0.10 * 30 / 50)
     assert cfg.trials_per_run("evolution_only") == 36 * 3
     assert cfg.trials_per_run("evolution_learning") == 36 * 30 * 3
     # Everything else is the paper's.
     assert cfg.physics == paper.physics and cfg.controller == paper.controller
     assert cfg.genome == paper.genome
     assert cfg.learning.scaling == paper.learning.scaling
+    # The learner's box is the genome's: the authors' gait scale, unclipped first perturbations.
+    assert (cfg.learning.lower, cfg.learning.upper, cfg.learning.init_sigma) == (-3.0, 1.0, 2.0)
+    assert cfg.learning.clip_initial is False
 
 
 def test_resolved_settings_hold_every_field():

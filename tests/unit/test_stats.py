@@ -334,4 +334,76 @@ def test_result_is_plain_json():
     text = json.dumps(result, allow_nan=False, sort_keys=True)
     assert json.loads(text) == result
     assert set(result) == {"alpha", "test", "effect_size", "methods", "data", "rq1", "rq2",
-                           "rq3"}
+                           "rq3", "best_robots", "claims"}
+
+
+# --- the best robots and the paper's claims ------------------------------------------------
+
+def straight_path(heading_deg: float, distance: float, duration: float = 50.0):
+    """A path walking ``distance`` m straight along ``heading_deg``, sampled every 0.2 s."""
+    import numpy as np
+
+    t = np.linspace(0.0, duration, int(round(duration / 0.2)) + 1)
+    s = distance * t / duration
+    h = math.radians(heading_deg)
+    return np.column_stack([t, s * math.cos(h), s * math.sin(h), np.full_like(t, h)])
+
+
+def with_best_trials(run: RunData, paths: dict[float, object]) -> RunData:
+    """Give the run's best final robot these trials (target direction deg -> path)."""
+    best = run.best(1)[0]
+    best.best_trials = [(math.radians(d), p) for d, p in paths.items()]
+    return run
+
+
+def test_best_robots_report_speed_and_progress_toward_each_target():
+    # One robot walks 1 m toward 0 deg (whatever the target): beta +1, cos 120 = -0.5 twice.
+    straight = {d: straight_path(0.0, 1.0) for d in (0.0, 120.0, 240.0)}
+    # Another reaches each target's direction, 0.5 m every time.
+    steering = {d: straight_path(d, 0.5) for d in (0.0, 120.0, 240.0)}
+    groups = {EO: [with_best_trials(make_run(EO), straight)],
+              EL: [with_best_trials(make_run(EL), steering)]}
+    rows = {b["mode"]: b for b in stats.best_robots(groups)}
+    assert rows[EO]["beta"] == pytest.approx([1.0, -0.5, -0.5])
+    assert rows[EO]["speed_cm_s"] == pytest.approx(2.0)  # 1 m in 50 s
+    assert rows[EO]["steers"] is False
+    assert rows[EL]["beta"] == pytest.approx([0.5, 0.5, 0.5])
+    assert rows[EL]["steers"] is True
+    assert rows[EL]["directions_deg"] == pytest.approx([0.0, 120.0, 240.0])
+
+
+def test_the_trajectory_claim_holds_when_eo_travels_far_and_el_efficiently():
+    straight = {d: straight_path(0.0, 1.0) for d in (0.0, 120.0, 240.0)}
+    steering = {d: straight_path(d, 0.5) for d in (0.0, 120.0, 240.0)}
+    groups = {EO: [with_best_trials(make_run(EO, seed=s), straight) for s in (1, 2)],
+              EL: [with_best_trials(make_run(EL, seed=s, max_fit=(0.3, 0.5, 0.7, 0.9)),
+                                    steering) for s in (1, 2)]}
+    claims = stats.research_questions(groups)["claims"]
+    trajectory = next(r for r in claims["rows"] if r["claim"].startswith("Trajectories"))
+    assert trajectory["holds"] == "yes"
+    assert "EO 0 of 2, E+L 2 of 2" in trajectory["this_run"]
+    first = next(r for r in claims["rows"] if "first generation" in r["claim"])
+    # E+L generation 0 mean fitness 0.15 vs EO's last generation 0.15: at least as high.
+    assert first["holds"] == "yes"
+    assert len(claims["rows"]) == 6 and "mu = 4" in claims["scale"]
+    # Swapped: the straight walker learned, the steerer did not: the claim fails.
+    swapped = {EO: [with_best_trials(make_run(EO), steering)],
+               EL: [with_best_trials(make_run(EL), straight)]}
+    trajectory = next(r for r in stats.research_questions(swapped)["claims"]["rows"]
+                      if r["claim"].startswith("Trajectories"))
+    assert trajectory["holds"] == "no"
+
+
+def test_the_rq3_claim_follows_the_trend_test():
+    grows = {EO: [make_run(EO, seed=s) for s in (1, 2, 3)],
+             EL: [make_run(EL, seed=s, max_fit=[0.1] * 8, delta=rising(0.01, offset=0.001 * s))
+                  for s in (1, 2, 3)]}
+    row = next(r for r in stats.research_questions(grows)["claims"]["rows"]
+               if r["claim"].startswith("RQ3"))
+    assert row["holds"] == "yes"
+    flat = {EO: grows[EO], EL: [make_run(EL, seed=s, max_fit=[0.1] * 8,
+                                         delta=lambda g, j, s=s: 0.01 * ((g * 7 + s) % 3))
+                                for s in (1, 2, 3)]}
+    row = next(r for r in stats.research_questions(flat)["claims"]["rows"]
+               if r["claim"].startswith("RQ3"))
+    assert row["holds"] == "no"

@@ -349,6 +349,11 @@ def load_body(path: str | Path) -> Body:
         raise BodyError(exc.path, f"{exc.reason} (in {p})") from None
 
 
+# The example robot the nodes and the demo use by default: the one that steers best under the
+# paper's policy (docs/physics.md, "Steering").
+DEFAULT_ROBOT = "lizard"
+
+
 def robots_dir() -> Path:
     """Folder of the example robots shipped with tol_controller."""
     try:

@@ -27,7 +27,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from tol_controller.body import BodyError, brain_file_for, load_body, resolve_robot_file
+from tol_controller.body import (
+    DEFAULT_ROBOT,
+    BodyError,
+    brain_file_for,
+    load_body,
+    resolve_robot_file,
+)
 from tol_controller.brain import BrainError, load_brain
 from tol_controller.controller import (
     ControllerSettings,
@@ -42,7 +48,7 @@ class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller_node")
         p = self.declare_parameter
-        robot = p("robot", "spider").value
+        robot = p("robot", DEFAULT_ROBOT).value
         brain_param = p("brain", "").value
         target = [float(v) for v in p("target", [10.0, 0.0]).value]
         settings = ControllerSettings(

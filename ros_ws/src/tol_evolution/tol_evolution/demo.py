@@ -1,12 +1,15 @@
 """`demo`: a robot walks toward a target over ROS 2, then its trial is scored.
 
-    ros2 run tol_evolution demo                       # spider, target 10 m at 0 deg, 50 s
+    ros2 run tol_evolution demo              # lizard, target 10 m at 0 deg (its right), 50 s
     ros2 run tol_evolution demo --robot gecko --target-direction 120 --real-time
 
 Starts ``sim_node`` (lockstep) and ``controller_node`` (one command per control tick) as two
-processes talking over DDS in the current ROS domain, prints the robot's progress as it walks,
-then scores the recorded path with the paper's fitness and checks it against the fast
-in-process trial of the same body, brain and target (they must be identical).
+processes talking over DDS in the current ROS domain, prints the robot's progress as it walks
+(position, heading and the target's bearing theta), then scores the recorded path with the
+paper's fitness, checks it against the fast in-process trial of the same body, brain and
+target (they must be identical) and draws the path (``--figure``). The robot starts facing
+world +y (the authors' spawn heading), so the default target at 0 deg lies 90 deg to its right:
+the path bends toward it when the robot steers.
 """
 
 from __future__ import annotations
@@ -19,15 +22,16 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import rclpy
 from ament_index_python.packages import get_package_prefix
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from tol_controller.body import brain_file_for, load_body, resolve_robot_file
+from tol_controller.body import DEFAULT_ROBOT, brain_file_for, load_body, resolve_robot_file
 from tol_controller.brain import load_brain
 from tol_controller.messages import stamp_seconds
-from tol_controller.steering import yaw_from_quaternion
+from tol_controller.steering import heading_error, yaw_from_quaternion
 from tol_evolution.fitness import score_path, target_point
 from tol_sim.trial import SAMPLE_PERIOD, TrialRunner
 
@@ -54,9 +58,44 @@ def stop(proc: subprocess.Popen) -> None:
             os.killpg(proc.pid, signal.SIGKILL)
 
 
+def draw(path: list[tuple[float, float, float, float]], target: tuple[float, float],
+         direction_deg: float, out: str, title: str) -> None:
+    """The core's path from above, the start heading and the direction of the target."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    xs, ys = [p[1] for p in path], [p[2] for p in path]
+    span = max(0.3, max(map(abs, xs + ys)) * 1.3)
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.plot(xs, ys, color="tab:blue", lw=1.5, label="core path")
+    ax.plot(xs[:1], ys[:1], "ko", ms=4, label="start")
+    h = path[0][3]
+    ax.annotate("", (0.4 * span * math.cos(h), 0.4 * span * math.sin(h)), (0, 0),
+                arrowprops={"arrowstyle": "->", "color": "gray"})
+    d = math.radians(direction_deg)
+    ax.annotate("", (0.9 * span * math.cos(d), 0.9 * span * math.sin(d)), (0, 0),
+                arrowprops={"arrowstyle": "->", "color": "tab:red"})
+    ax.plot([], [], color="gray", label="start heading")
+    ax.plot([], [], color="tab:red", label=f"toward the target ({target[0]:.0f}, "
+                                          f"{target[1]:.0f}) m")
+    ax.set_xlim(-span, span)
+    ax.set_ylim(-span, span)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    fig.savefig(out, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
-    ap.add_argument("--robot", default="spider", help="example name or robot file")
+    ap.add_argument("--robot", default=DEFAULT_ROBOT, help="example name or robot file")
     ap.add_argument("--brain", default=None, help="brain file (default: the paired one)")
     ap.add_argument("--target-direction", type=float, default=0.0, metavar="DEG")
     ap.add_argument("--distance", type=float, default=10.0, help="target distance, m")
@@ -64,6 +103,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--real-time", action="store_true",
                     help="walk at wall-clock pace (default: as fast as possible)")
     ap.add_argument("--every", type=float, default=5.0, help="print progress every S seconds")
+    ap.add_argument("--figure", default=os.path.join("runs", "demo", "path.png"),
+                    help="where to draw the path (default runs/demo/path.png; '' = none)")
     args = ap.parse_args(argv)
 
     body_file = resolve_robot_file(args.robot)
@@ -92,8 +133,11 @@ def main(argv: list[str] | None = None) -> None:
             samples[k] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
         if t >= shown[0] + args.every - 1e-9 and t <= args.duration + 1e-9:
             shown[0] = t
-            print(f"  t = {t:5.1f} s   x = {p.x:+.3f} m   y = {p.y:+.3f} m   distance to "
-                  f"target {math.hypot(tx - p.x, ty - p.y):.3f} m", flush=True)
+            heading = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+            theta = heading_error(p.x, p.y, heading, tx, ty)
+            print(f"  t = {t:5.1f} s   x = {p.x:+.3f} m   y = {p.y:+.3f} m   heading "
+                  f"{math.degrees(heading):+6.1f} deg   target at {-math.degrees(theta):+6.1f} "
+                  f"deg (left +)   distance {math.hypot(tx - p.x, ty - p.y):.3f} m", flush=True)
 
     node.create_subscription(Odometry, "odom", on_odom,
                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
@@ -139,6 +183,19 @@ def main(argv: list[str] | None = None) -> None:
           f"{score.alpha:.3f} m, theta {math.degrees(score.theta):.1f} deg, path length "
           f"{score.path_length:.3f} m")
     print(f"  fitness (equation 8) {score.fitness:.4f}")
+    start_bearing = math.degrees(-heading_error(0.0, 0.0, path[0][3], tx, ty))
+    unwrapped = np.unwrap([h for _, _, _, h in path])
+    turned = float(unwrapped[-1] - unwrapped[0])
+    travelled = math.degrees(math.atan2(path[-1][2], path[-1][1])) if score.gamma else 0.0
+    print(f"  the target lay {start_bearing:+.0f} deg from the robot's start heading "
+          f"({math.degrees(path[0][3]):.0f} deg); it travelled toward {travelled:+.0f} deg "
+          f"(the target: {args.target_direction:+.0f} deg) and its heading turned "
+          f"{math.degrees(turned):+.0f} deg")
+    if args.figure:
+        draw(path, (tx, ty), args.target_direction, args.figure,
+             f"{body.name}: beta {score.beta:+.2f} m toward {args.target_direction:g} deg in "
+             f"{args.duration:g} s")
+        print(f"  path drawn in {args.figure}")
     print(f"  fast in-process trial of the same robot: {fast.wall_time:.3f} s wall, path "
           f"{'identical' if same else 'DIFFERENT'} to the live run over ROS")
     if not same:

@@ -270,6 +270,32 @@ def data_section(groups: dict[str, list[RunData]], stats: dict) -> list[str]:
     return [*out, ""]
 
 
+def claims_section(stats: dict) -> list[str]:
+    """The paper's claims against these runs, then each run's best robot: does it steer?"""
+    c = stats["claims"]
+    out = ["## The paper's claims against these runs", "", f"Scale: {c['scale']}.", ""]
+    if c["rows"]:
+        out += [*table(["Paper's claim", "Paper", "This run", "Holds?"],
+                       [[r["claim"], r["paper"], r["this_run"], r["holds"]]
+                        for r in c["rows"]]), ""]
+    else:
+        out += ["No claim can be checked without runs of both methods.", ""]
+    bests = stats["best_robots"]
+    if bests:
+        dirs = bests[0]["directions_deg"]
+        heads = [f"beta to {fmt(d)} deg (m)" for d in dirs]
+        out += ["### The best robot of every run: does it steer?", "",
+                "Progress beta toward each target of the best robot of the last generation "
+                "(its best brain); it steers when beta > 0 toward every target. Speed = "
+                "displacement / trial time, mean over the targets.", "",
+                *table(["Method", "Seed", "Robot", "Fitness", "Speed (cm/s)", *heads,
+                        "Steers?"],
+                       [[_label(b["mode"]), b["seed"], b["robot"], b["fitness"],
+                         b["speed_cm_s"], *b["beta"], "yes" if b["steers"] else "no"]
+                        for b in bests]), ""]
+    return out
+
+
 def rq1_section(s: dict) -> list[str]:
     out = [f"*{s['question']}*", "", f"**Verdict:** {s['verdict']}", ""]
     if not s["available"]:
@@ -405,7 +431,8 @@ def render(groups: dict[str, list[RunData]], figures: list, stats: dict, out_dir
     out += ["Reimplementation of Luo et al., \"The Effects of Learning in Morphologically "
             "Evolving Robot Systems\": Evolution Only vs Evolution + Learning "
             f"({labels}). Comparisons: {stats['test']} at alpha = {fmt(stats['alpha'])}; "
-            f"effect size: {stats['effect_size']}.", "", *data_section(groups, stats)]
+            f"effect size: {stats['effect_size']}.", "", *data_section(groups, stats),
+            *claims_section(stats)]
     for q, section in (("rq1", rq1_section), ("rq2", rq2_section), ("rq3", rq3_section)):
         out += [f"## {SECTIONS[q]}", "", *section(stats[q])]
         for fig in by_q.get(q, []):

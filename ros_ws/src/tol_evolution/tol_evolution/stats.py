@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 
+from tol_evolution.fitness import FitnessParams, score_path
 from tol_evolution.runs import DESCRIPTORS, MODE_LABELS, MODES, RunData
 
 EO, EL = MODES
@@ -561,6 +562,153 @@ def _rq3_verdict(s: dict) -> str:
     return f"No significant trend ({stats_text}); {change}.{caveat}"
 
 
+# --- the best robots and the paper's claims ------------------------------------------------
+
+# RQ2 in the paper (figure "6 traits", fitness landscapes): with learning, more branching,
+# relatively more limbs, more symmetry and more bricks than Evolution Only.
+PAPER_RQ2 = {"branching": +1, "limbs": +1, "symmetry": +1, "bricks": +1}
+
+
+def _fitness_params(r: RunData) -> FitnessParams:
+    raw = r.config.get("fitness", {})
+    return FitnessParams(**raw) if raw else FitnessParams()
+
+
+def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
+    """Per run, its best robot (fittest of the last generation): fitness, speed (cm/s) and its
+    progress beta toward each target. It steers when beta > 0 toward every target."""
+    out = []
+    for mode in ordered_modes(groups):
+        for r in _used(groups[mode]):
+            best = r.best(1)
+            if not best:
+                continue
+            rb, params = best[0], _fitness_params(r)
+            betas, disp, speeds = [], [], []
+            for direction, path in rb.best_trials:
+                if len(path) < 2 or not path[-1, 0] > 0:
+                    continue
+                score = score_path(path[:, 1:3], direction, params)
+                betas.append(score.beta)
+                disp.append(score.gamma)
+                speeds.append(100.0 * score.gamma / path[-1, 0])
+            out.append({"mode": mode, "seed": r.seed, "robot": rb.id, "fitness": rb.fitness,
+                        "directions_deg": [math.degrees(d) for d, _ in rb.best_trials],
+                        "beta": betas, "displacement": _mean(disp), "speed_cm_s": _mean(speeds),
+                        "steers": bool(betas) and all(b > 0 for b in betas)})
+    return out
+
+
+def _scale(groups: dict[str, list[RunData]]) -> str:
+    runs = [r for m in ordered_modes(groups) for r in _used(groups[m])]
+    if not runs:
+        return "no runs"
+    c = runs[0].config
+    ev, le, tr = c.get("evolution", {}), c.get("learning", {}), c.get("trial", {})
+    brains = le.get("population", 0) * (1 + le.get("iterations", 0))
+    counts = ", ".join(f"{len(_used(groups[m]))} {SHORT_LABELS[m]}" for m in ordered_modes(groups))
+    return (f"{counts} runs; mu = {ev.get('population')}, lambda = {ev.get('offspring')}, "
+            f"{ev.get('generations')} generations, {brains} brains learned per robot, "
+            f"{fmt(tr.get('duration'))} s trials (paper: 10 + 10 runs; mu = 100, lambda = 50, "
+            f"30 generations, 110 brains, 50 s)")
+
+
+SHORT_LABELS = {EO: "EO", EL: "E+L"}
+
+
+def _holds(value: bool | None) -> str:
+    return "n/a" if value is None else ("yes" if value else "no")
+
+
+def _mean_curve(runs: list[RunData], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """Across-run mean of a generation_table column over the generations every run has."""
+    tables = [r.generation_table() for r in runs]
+    last = min(int(t["generation"][-1]) for t in tables)
+    gens = np.arange(int(tables[0]["generation"][0]), last + 1)
+    values = [np.array([t[key][t["generation"] == g][0] for g in gens]) for t in tables]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a generation without any speed
+        return gens, np.nanmean(np.vstack(values), axis=0)
+
+
+def paper_claims(groups: dict[str, list[RunData]], stats: dict) -> dict:
+    """The paper's claims next to what these runs show: one row per claim (claim, paper,
+    this run, holds = yes / no / partly / n/a) and the scale of the runs."""
+    rows: list[dict] = []
+    eo, el = _used(groups.get(EO, [])), _used(groups.get(EL, []))
+    both = bool(eo) and bool(el)
+
+    def row(claim: str, paper: str, this_run: str, holds: str) -> None:
+        rows.append({"claim": claim, "paper": paper, "this_run": this_run, "holds": holds})
+
+    if both:
+        first_el = _mean([r.generations[0].mean_fitness for r in el])
+        last_eo = _mean([r.generations[-1].mean_fitness for r in eo])
+        last_gen = min(r.generations[-1].generation for r in eo)
+        row("RQ1: E+L's mean fitness in its first generation is at least Evolution Only's "
+            "after all generations",
+            "yes (E+L generation 0 above EO generation 30)",
+            f"E+L generation 0: {fmt(first_el)}; EO generation {last_gen}: {fmt(last_eo)}",
+            _holds(first_el is not None and last_eo is not None and first_el >= last_eo))
+        ee = stats["rq1"]["equal_evaluations"]
+        best = {m: [p["max_fitness"] for p in ee["per_run"][m] if p["max_fitness"] is not None]
+                for m in (EO, EL)}
+        top = {m: max(v) if v else None for m, v in best.items()}
+        row("RQ1: at an equal budget of evaluations the best E+L robot beats the best EO robot",
+            "31.90 vs 1.92 at 30,000 evaluations",
+            f"{fmt(top[EL])} vs {fmt(top[EO])} at {fmt(ee['evaluations'])} evaluations",
+            _holds(None if None in top.values() else top[EL] > top[EO]))
+        g_eo, v_eo = _mean_curve(eo, "mean_velocity")
+        g_el, v_el = _mean_curve(el, "mean_velocity")
+        level = float(v_eo[-1])
+        reach_eo = next((int(g) for g, v in zip(g_eo, v_eo) if v >= level), None)
+        reach_el = next((int(g) for g, v in zip(g_el, v_el) if v >= level), None)
+        el_text = (f"E+L in generation {reach_el}" if reach_el is not None
+                   else "E+L never")
+        row("RQ1: E+L reaches Evolution Only's final speed in fewer generations",
+            "E+L in 8 generations, EO in 21",
+            f"EO's final mean speed {fmt(100 * level)} cm/s: EO reached it in generation "
+            f"{reach_eo}, {el_text}",
+            _holds(reach_el is not None and reach_eo is not None and reach_el < reach_eo))
+        tests = stats["rq2"]["pooled"]["descriptors"] if stats["rq2"].get("available") else {}
+        sig = {d: 1 if t["effect_size"] > 0 else -1 for d, t in tests.items()
+               if t.get("p_holm") is not None and t["p_holm"] < ALPHA}
+        agree = [d for d in sig if PAPER_RQ2.get(d) == sig[d]]
+        text = ("; ".join(f"{d} {'higher' if v > 0 else 'lower'} with learning"
+                          for d, v in sig.items()) or "no descriptor differs significantly")
+        holds = ("no" if not sig else "yes" if len(agree) == len(sig) and
+                 set(agree) == set(PAPER_RQ2) else "partly" if agree else "no")
+        row("RQ2: learning leads to different morphologies",
+            "E+L: more branching, limbs, symmetry and bricks",
+            f"{text} (pooled final populations, Holm p < {fmt(ALPHA)})", holds)
+    fit = stats["rq3"].get("linregress", {}) if stats["rq3"].get("available") else {}
+    if fit.get("slope") is not None:
+        grows = fit["p_value"] is not None and fit["p_value"] < ALPHA and fit["slope"] > 0
+        row("RQ3: the learning delta grows over the generations",
+            "steady growth over 30 generations",
+            f"slope {fmt(fit['slope'])} per generation, p = {fmt(fit['p_value'])}",
+            _holds(grows))
+    bests = best_robots(groups)
+    if both:
+        stat = {}
+        for m in (EO, EL):
+            mine = [b for b in bests if b["mode"] == m and b["displacement"]]
+            disp = _mean([b["displacement"] for b in mine])
+            eff = _mean([float(np.mean(b["beta"])) / b["displacement"] for b in mine])
+            steer = sum(b["steers"] for b in mine)
+            stat[m] = (disp, eff, steer, len(mine))
+        (d_eo, e_eo, s_eo, n_eo), (d_el, e_el, s_el, n_el) = stat[EO], stat[EL]
+        ok = None if None in (d_eo, d_el, e_eo, e_el) else d_eo > d_el and e_el > e_eo
+        row("Trajectories: EO's best robots travel far but not toward the targets; E+L's best "
+            "travel less, efficiently toward them",
+            "yes (trajectory figure)",
+            f"mean displacement EO {fmt(d_eo)} m, E+L {fmt(d_el)} m; mean progress per metre "
+            f"travelled (beta / displacement) EO {fmt(e_eo)}, E+L {fmt(e_el)}; best robots with "
+            f"beta > 0 toward every target: EO {s_eo} of {n_eo}, E+L {s_el} of {n_el}",
+            _holds(ok))
+    return {"scale": _scale(groups), "rows": rows}
+
+
 # --- all -------------------------------------------------------------------------------------
 
 def research_questions(groups: dict[str, list[RunData]]) -> dict:
@@ -569,4 +717,6 @@ def research_questions(groups: dict[str, list[RunData]]) -> dict:
            "methods": {m: MODE_LABELS[m] for m in MODES},
            "data": data_summary(groups), "rq1": rq1(groups), "rq2": rq2(groups),
            "rq3": rq3(groups)}
+    out["best_robots"] = best_robots(groups)
+    out["claims"] = paper_claims(groups, out)
     return jsonable(out)

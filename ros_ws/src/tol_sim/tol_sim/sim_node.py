@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from tol_msgs.msg import PathSample, TrialResult
 from tol_msgs.srv import RunTrials
 
-from tol_controller.body import BodyError, load_body, resolve_robot_file
+from tol_controller.body import DEFAULT_ROBOT, BodyError, load_body, resolve_robot_file
 from tol_controller.brain import BrainError
 from tol_controller.controller import ControllerSettings
 from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
@@ -70,7 +70,7 @@ class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_node")
         p = self.declare_parameter
-        self.robot_param = p("robot", "spider").value
+        self.robot_param = p("robot", DEFAULT_ROBOT).value
         physics = PhysicsSettings(**{f.name: _number_parameter(self, f.name, f.type)
                                      for f in dataclasses.fields(PhysicsSettings)})
         control = ControllerSettings(
