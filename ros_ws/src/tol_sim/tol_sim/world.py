@@ -249,6 +249,11 @@ class World:
             pb.changeDynamics(self.robot, li, lateralFriction=s.friction, physicsClientId=c)
         self._steps_per_servo = s.steps_per(1.0 / s.servo_rate, "the servo period")
         self._servo_decay = 1.0 - math.exp(-s.servo_gain / s.servo_rate)
+        n = len(self.joint_indices)
+        # Per-call constants of _servo_update (the trial loop's hot path).
+        self._servo_args = {"forces": [s.max_effort] * n,
+                            "positionGains": [s.servo_tracking * s.dt] * n,
+                            "velocityGains": [1.0] * n, "physicsClientId": c}
         self._reference = np.zeros(len(self.joint_indices))
         self.set_joint_targets(np.zeros(len(self.joint_indices)))
         self.steps = 0
@@ -330,7 +335,7 @@ class World:
         Driving PyBullet's motor at the servo's own soft gain instead lets the constraint
         solver sag under load (0.13 rad at 240 Hz with 10 iterations, and more the coarser the
         step), which would make the servo depend on the physics rate."""
-        s, c = self.settings, self._client
+        s = self.settings
         if not self.joint_indices:
             return
         period = 1.0 / s.servo_rate
@@ -339,15 +344,12 @@ class World:
         # r over the period is a ramp: track its midpoint, with its slope as feedforward.
         middle = self._reference + delta / 2
         self._reference = self._reference + delta
-        n = len(self.joint_indices)
-        pb.setJointMotorControlArray(
-            self.robot, self.joint_indices, pb.POSITION_CONTROL,
-            targetPositions=middle.tolist(),
-            targetVelocities=(delta / period).tolist(), forces=[s.max_effort] * n,
-            # PyBullet applies positionGain per step: the velocity it asks for is
-            # gain x error / dt + the target velocity.
-            positionGains=[s.servo_tracking * s.dt] * n, velocityGains=[1.0] * n,
-            physicsClientId=c)
+        # PyBullet applies positionGain per step: the velocity it asks for is gain x error / dt
+        # + the target velocity (velocityGain 1), hence servo_tracking x dt.
+        pb.setJointMotorControlArray(self.robot, self.joint_indices, pb.POSITION_CONTROL,
+                                     targetPositions=middle.tolist(),
+                                     targetVelocities=(delta / period).tolist(),
+                                     **self._servo_args)
 
     def step(self, n: int = 1) -> None:
         c = self._client
