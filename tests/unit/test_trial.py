@@ -214,3 +214,25 @@ def test_a_body_without_hinges_has_an_ok_trial_and_stays_put():
     assert out.ok
     assert len(out.path) == 11
     assert out.path_length < 0.001
+
+
+@pytest.mark.parametrize(("heading", "thetas"), [
+    # The authors' spawn (the default): the targets at world 0, 120, 240 deg start 90 deg to
+    # the right (theta > 0), 30 deg and 150 deg to the left (theta < 0).
+    (None, (90.0, -30.0, -150.0)),
+    (0.0, (0.0, -120.0, 120.0)),
+])
+def test_start_heading_sets_the_initial_theta_toward_each_target(heading, thetas):
+    from tol_controller.steering import heading_error
+    from tol_evolution.fitness import TARGET_DIRECTIONS_RAD, target_point
+
+    physics = PhysicsSettings() if heading is None else PhysicsSettings(start_heading=heading)
+    runner = TrialRunner(physics)
+    try:
+        for direction, expected in zip(TARGET_DIRECTIONS_RAD, thetas):
+            out = runner.run(SPIDER, random_brain(SPIDER, 1), target_point(direction), 0.2)
+            x, y, h = out.path[0, 1:]
+            theta = heading_error(x, y, h, *target_point(direction))
+            assert math.degrees(theta) == pytest.approx(expected, abs=1e-6)
+    finally:
+        runner.close()
