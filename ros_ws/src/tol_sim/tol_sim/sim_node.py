@@ -98,7 +98,11 @@ class SimNode(Node):
         self.runner = TrialRunner(physics, control)
         self._trial_lock = threading.Lock()
 
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        # In lockstep the simulation runs as fast as its controller answers, and every state it
+        # publishes is a path sample: keep enough history that a subscriber slower than the
+        # controller (a recorder, a busy machine) still gets every one of them reliably.
+        reliable = QoSProfile(depth=1000 if self.lockstep else 10,
+                              reliability=ReliabilityPolicy.RELIABLE)
         self.srv = self.create_service(RunTrials, "run_trials", self.on_run_trials)
         self._stop = threading.Event()
         self.thread: threading.Thread | None = None
