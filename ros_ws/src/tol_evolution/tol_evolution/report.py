@@ -23,13 +23,13 @@ import numpy as np
 
 from tol_evolution.runs import DESCRIPTORS, MODE_LABELS, MODES, RunData
 from tol_evolution.stats import EL, EO, fmt, jsonable, ordered_modes
+from tol_evolution.stats import SHORT_LABELS as SHORT
 
 TITLE = "The Effects of Learning in Morphologically Evolving Robot Systems: reproduction report"
 REPORT_MD, REPORT_JSON = "report.md", "report.json"
 MAX_ROWS = 31       # longer series are shown at evenly spaced rows
 MAX_COLS = 8        # wider series tables are split, repeating the index columns
 INDEX_NAMES = ("generation", "generations", "robots_built", "evaluations")
-SHORT = {EO: "EO", EL: "E+L"}
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".gif", ".svg")
 SECTIONS = {"rq1": "RQ1: savings in evolutionary trials",
             "rq2": "RQ2: different morphologies?",

@@ -32,6 +32,7 @@ from tol_evolution.fitness import FitnessParams, score_path
 from tol_evolution.runs import DESCRIPTORS, MODE_LABELS, MODES, RunData
 
 EO, EL = MODES
+SHORT_LABELS = {EO: "EO", EL: "E+L"}
 ALPHA = 0.05
 LEVELS = (0.25, 0.5, 0.75, 1.0)
 HEADLINE_LEVEL = 0.5
@@ -570,8 +571,7 @@ PAPER_RQ2 = {"branching": +1, "limbs": +1, "symmetry": +1, "bricks": +1}
 
 
 def _fitness_params(r: RunData) -> FitnessParams:
-    raw = r.config.get("fitness", {})
-    return FitnessParams(**raw) if raw else FitnessParams()
+    return FitnessParams(**r.config.get("fitness", {}))
 
 
 def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
@@ -613,9 +613,6 @@ def _scale(groups: dict[str, list[RunData]]) -> str:
             f"30 generations, 110 brains, 50 s)")
 
 
-SHORT_LABELS = {EO: "EO", EL: "E+L"}
-
-
 def _holds(value: bool | None) -> str:
     return "n/a" if value is None else ("yes" if value else "no")
 
@@ -633,7 +630,8 @@ def _mean_curve(runs: list[RunData], key: str) -> tuple[np.ndarray, np.ndarray]:
 
 def paper_claims(groups: dict[str, list[RunData]], stats: dict) -> dict:
     """The paper's claims next to what these runs show: one row per claim (claim, paper,
-    this run, holds = yes / no / partly / n/a) and the scale of the runs."""
+    this run, holds = yes / no / partly / n/a) and the scale of the runs. ``stats`` holds
+    rq1..rq3 and best_robots (research_questions)."""
     rows: list[dict] = []
     eo, el = _used(groups.get(EO, [])), _used(groups.get(EL, []))
     both = bool(eo) and bool(el)
@@ -676,8 +674,12 @@ def paper_claims(groups: dict[str, list[RunData]], stats: dict) -> dict:
         agree = [d for d in sig if PAPER_RQ2.get(d) == sig[d]]
         text = ("; ".join(f"{d} {'higher' if v > 0 else 'lower'} with learning"
                           for d, v in sig.items()) or "no descriptor differs significantly")
-        holds = ("no" if not sig else "yes" if len(agree) == len(sig) and
-                 set(agree) == set(PAPER_RQ2) else "partly" if agree else "no")
+        if agree and len(agree) == len(sig) and set(agree) == set(PAPER_RQ2):
+            holds = "yes"    # every difference the paper reports, and no other
+        elif agree:
+            holds = "partly"
+        else:
+            holds = "no"     # nothing differs, or only in other ways than the paper's
         row("RQ2: learning leads to different morphologies",
             "E+L: more branching, limbs, symmetry and bricks",
             f"{text} (pooled final populations, Holm p < {fmt(ALPHA)})", holds)
@@ -688,7 +690,7 @@ def paper_claims(groups: dict[str, list[RunData]], stats: dict) -> dict:
             "steady growth over 30 generations",
             f"slope {fmt(fit['slope'])} per generation, p = {fmt(fit['p_value'])}",
             _holds(grows))
-    bests = best_robots(groups)
+    bests = stats["best_robots"]
     if both:
         stat = {}
         for m in (EO, EL):
