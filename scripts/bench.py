@@ -19,8 +19,8 @@ from tol_controller.brain import Brain, load_brain
 from tol_controller.controller import ControllerSettings
 from tol_controller.cpg import CpgNetwork
 from tol_controller.steering import LEFT, RIGHT
-from tol_evolution.decode import DEFAULT_GAIT_SCALE, GaitScale
-from tol_evolution.fitness import TARGET_DIRECTIONS_RAD, mean_fitness, score_path, target_point
+from tol_evolution.genome.decode import DEFAULT_GAIT_SCALE, GaitScale
+from tol_evolution.run.fitness import TARGET_DIRECTIONS_RAD, mean_fitness, score_path, target_point
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
 
@@ -270,13 +270,13 @@ def orchestration(args) -> None:
     import tempfile
 
     overrides = {"evolution": {"generations": args.generations}}
-    from tol_evolution.config import load_config
+    from tol_evolution.run.config import load_config
 
     cfg = load_config(args.preset, overrides)
     cfg_file = Path(tempfile.mkdtemp()) / "bench.yaml"
     import yaml
 
-    from tol_evolution.config import config_to_dict
+    from tol_evolution.run.config import config_to_dict
 
     cfg_file.write_text(yaml.safe_dump(config_to_dict(cfg)))
     print(f"orchestration: preset {args.preset} with {args.generations} offspring generations, "

@@ -36,8 +36,8 @@ class NodeProcess:
     """`ros2 run PKG EXE ARGS` in its own process group, output kept in a log file."""
 
     def __init__(self, domain: int, pkg: str, exe: str, *args: str) -> None:
-        self.log = tempfile.NamedTemporaryFile("w+", prefix=f"{exe}-", suffix=".log",
-                                               delete=False)
+        self.log = tempfile.NamedTemporaryFile(  # noqa: SIM115 - output() reads it to the end
+            "w+", prefix=f"{exe}-", suffix=".log", delete=False)
         self.proc = subprocess.Popen([str(ROS2), "run", pkg, exe, *args], env=ros_env(domain),
                                      stdout=self.log, stderr=subprocess.STDOUT,
                                      start_new_session=True)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from rosproc import ROS2, ros_env
 
-from tol_evolution.reader import read_run
+from tol_evolution.bag.reader import read_run
 
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
 FIGURES = ("fitness", "fitness_eval", "traits", "landscape_evolution_only",

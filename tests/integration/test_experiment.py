@@ -18,17 +18,19 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosproc import ROS2, ros_env
 
-from tol_evolution.reader import read_run
+from tol_evolution.bag.reader import read_run
+from tol_evolution.run.evolution import KILL_AFTER_ENV
 
 pytestmark = pytest.mark.ros
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
 SEED = 3
 
 
-def experiment(domain: int, out: Path, mode: str, *extra: str) -> subprocess.Popen:
+def experiment(domain: int, out: Path, mode: str, *extra: str,
+               env: dict[str, str] | None = None) -> subprocess.Popen:
     return subprocess.Popen([str(ROS2), "run", "tol_evolution", "experiment", "--preset", TINY,
                              "--mode", mode, "--seed", str(SEED), "--out", str(out), *extra],
-                            env=ros_env(domain), stdout=subprocess.PIPE,
+                            env={**ros_env(domain), **(env or {})}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
@@ -57,7 +59,7 @@ def essence(run_dir: Path) -> dict:
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """An uninterrupted learning run with two workers, and one with a single worker."""
-    from conftest import domain_lock
+    from support import domain_lock
 
     runs = {}
     base = tmp_path_factory.mktemp("ref")
@@ -108,10 +110,11 @@ def test_bag_reads_with_the_independent_rosbags_reader(reference):
             if conn.topic == "/trials":
                 assert len(msg.result.path) == 16  # 3 s every 0.2 s, first at t = 0
         assert count == reader.message_count
+    # /events appears only once something happened (a worker failed, a resume): this run had
+    # no such event, so exactly the four result topics are there.
     assert topics == {"/config": "std_msgs/msg/String", "/trials": "tol_msgs/msg/TrialRecord",
                       "/individuals": "tol_msgs/msg/Individual",
-                      "/generations": "tol_msgs/msg/GenerationSummary",
-                      "/events": "tol_msgs/msg/RunEvent"} or "/events" not in topics
+                      "/generations": "tol_msgs/msg/GenerationSummary"}
 
 
 def test_same_seed_gives_the_same_run_with_one_or_two_workers(reference):
@@ -160,12 +163,14 @@ def _wait_for_trials(out: Path, proc: subprocess.Popen, n_bytes: int, timeout: f
 def test_kill_9_and_resume_ends_exactly_like_the_uninterrupted_run(ros_domain, tmp_path,
                                                                    reference):
     out = tmp_path / "killed"
-    proc = experiment(ros_domain, out, "evolution_learning", "--workers", "2")
-    _wait_for_trials(out, proc, 200, 120)  # the first chunk of trials landed
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    # The run kills itself (SIGKILL) right after recording its 100th trial: the same point in
+    # every test run; what reached the disk is the chunks written before it.
+    proc = experiment(ros_domain, out, "evolution_learning", "--workers", "2",
+                      env={KILL_AFTER_ENV: "100"})
+    proc.communicate(timeout=300)
+    assert proc.returncode in (-signal.SIGKILL, 128 + signal.SIGKILL)
     partial = read_run(out)
-    assert partial.partial and 0 < len(partial.trials) < len(read_run(reference[2][0]).trials)
+    assert partial.partial and 0 < len(partial.trials) < 100
     summary = finish(experiment(ros_domain, out, "evolution_learning", "--workers", "2",
                                 "--resume"))
     assert summary["trials_replayed"] > 0

@@ -27,7 +27,7 @@ def request(body, brains, targets, duration=2.0, rid="test") -> RunTrials.Reques
 
 
 def test_service_runs_a_batch_like_the_in_process_trial_and_survives_bad_requests(ros_domain):
-    from conftest import random_brain
+    from support import random_brain
 
     body = load_body(resolve_robot_file("spider"))
     brains = [random_brain(body, seed) for seed in (1, 2)]
@@ -84,7 +84,7 @@ def test_service_runs_a_batch_like_the_in_process_trial_and_survives_bad_request
 
 
 def test_two_workers_in_namespaces_serve_side_by_side(ros_domain):
-    from conftest import random_brain
+    from support import random_brain
 
     body = load_body(resolve_robot_file("gecko"))
     brain = random_brain(body, 3)

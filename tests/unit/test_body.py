@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import brick, core, hinge
+from support import brick, core, hinge
 
 from tol_controller.body import (
     BodyError,

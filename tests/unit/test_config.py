@@ -1,4 +1,4 @@
-"""Unit tests for tol_evolution.config: presets, partial files, and errors naming the key."""
+"""Unit tests for tol_evolution.run.config: presets, partial files, and errors naming the key."""
 
 import json
 from pathlib import Path
@@ -6,7 +6,9 @@ from pathlib import Path
 import pytest
 
 from tol_controller.controller import ControllerSettings
-from tol_evolution.config import (
+from tol_evolution.optim.ea import EAParams
+from tol_evolution.optim.revde import RevDEParams
+from tol_evolution.run.config import (
     MODES,
     NEAT_DEFAULTS,
     ConfigError,
@@ -17,9 +19,7 @@ from tol_evolution.config import (
     load_config,
     validate_mode,
 )
-from tol_evolution.ea import EAParams
-from tol_evolution.fitness import FitnessParams
-from tol_evolution.revde import RevDEParams
+from tol_evolution.run.fitness import FitnessParams
 from tol_sim.world import PhysicsSettings
 
 
@@ -48,7 +48,7 @@ def test_paper_preset_has_the_papers_values():
 
 
 def test_paper_preset_equals_the_code_defaults():
-    from tol_evolution.cppn import NeatParams
+    from tol_evolution.genome.cppn import NeatParams
 
     cfg = load_config("paper")
     assert cfg.evolution == EAParams()

@@ -1,4 +1,4 @@
-"""Unit tests for the NEAT-style CPPN genome (tol_evolution.cppn).
+"""Unit tests for the NEAT-style CPPN genome (tol_evolution.genome.cppn).
 
 Node ids: 0 bias, 1..n inputs, then the outputs, then hidden nodes (split_node_id). Innovation
 keys are structural: a connection is its (source, destination).
@@ -11,7 +11,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from tol_evolution.cppn import (
+from tol_evolution.genome.cppn import (
     ACTIVATIONS,
     HIDDEN_ID_BASE,
     LINEAR_LIMIT,

@@ -1,4 +1,4 @@
-"""Unit tests for the genotype -> phenotype decoders (tol_evolution.decode).
+"""Unit tests for the genotype -> phenotype decoders (tol_evolution.genome.decode).
 
 Body CPPN outputs (ids 5..9): brick, hinge, empty, rotation 0, rotation 90. A genome with only
 bias -> output connections has constant outputs tanh(w), so the body it grows is known: the
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from tol_controller.body import BRICK, HINGE, parse_body
-from tol_evolution.cppn import ConnectionGene, Genome, NeatParams, NodeGene
-from tol_evolution.decode import (
+from tol_evolution.genome.cppn import ConnectionGene, Genome, NeatParams, NodeGene
+from tol_evolution.genome.decode import (
     BODY_INPUTS,
     BODY_OUTPUTS,
     BRAIN_INPUTS,

@@ -1,4 +1,4 @@
-"""Unit tests for tol_evolution.descriptors on hand-drawn bodies.
+"""Unit tests for tol_evolution.run.descriptors on hand-drawn bodies.
 
 Grid (tol_controller.body): the core at (0, 0), its front face at (0, 1), back (0, -1), left
 (-1, 0), right (1, 0); a child continues in the direction it faces. Drawings: y up (front),
@@ -9,15 +9,15 @@ m < 6, else 2 floor((m - 6)/3) + (m - 6) mod 3 + 4; branching limit floor((m - 2
 import json
 
 import pytest
-from conftest import brick, core, hinge
+from support import brick, core, hinge
 
 from tol_controller.body import load_body, parse_body, resolve_robot_file
-from tol_evolution.descriptors import (
+from tol_evolution.cli.describe import main
+from tol_evolution.run.descriptors import (
     NO_OFF_AXIS_SYMMETRY,
     branching_limit,
     describe,
     limb_limit,
-    main,
     mirror_symmetry,
 )
 

@@ -1,4 +1,4 @@
-"""Unit tests for tol_evolution.ea: (mu + lambda) ask/tell on a toy float-vector genome."""
+"""Unit tests for tol_evolution.optim.ea: (mu + lambda) ask/tell on a toy float-vector genome."""
 
 import json
 from collections import Counter
@@ -6,7 +6,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from tol_evolution.ea import Candidate, EAParams, MuPlusLambda
+from tol_evolution.optim.ea import Candidate, EAParams, MuPlusLambda
 
 DIM = 4
 

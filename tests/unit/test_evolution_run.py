@@ -1,4 +1,4 @@
-"""Unit tests for tol_evolution.evolution.EvolutionRun: a whole (tiny) run in-process, what its
+"""Unit tests for tol_evolution.run.evolution.EvolutionRun: a whole (tiny) run in-process, what its
 bag holds, determinism by seed, the guards around existing run directories, and resume.
 
 Tiny config: 4 + 1 x 2 = 6 robots, 3 targets, 2 s trials; with learning 4 + 4 x 1 = 8 brains
@@ -15,13 +15,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tol_evolution import cppn, decode
-from tol_evolution.config import config_to_dict, load_config
-from tol_evolution.evolution import EvolutionRun, Genomes, RunError
-from tol_evolution.experiment import InProcessBackend
-from tol_evolution.reader import read_run
-from tol_evolution.recorder import bag_files, is_complete, read_records
-from tol_sim.trial import STATUS_INVALID, TrialOutcome, TrialRunner
+from tol_evolution.bag.reader import read_run
+from tol_evolution.bag.recorder import bag_files, is_complete, read_records
+from tol_evolution.genome import cppn, decode
+from tol_evolution.run.config import config_to_dict, load_config
+from tol_evolution.run.evolution import EvolutionRun, Genomes, RunError
+from tol_evolution.run.scheduler import InProcessBackend
+from tol_sim.outcome import STATUS_INVALID, TrialOutcome
+from tol_sim.trial import TrialRunner
 
 CFG = load_config("quick", {"evolution": {"population": 4, "offspring": 2, "generations": 1},
                             "learning": {"population": 4, "iterations": 1},

@@ -1,4 +1,4 @@
-"""Unit tests for tol_evolution.figures: the paper's figures drawn from small recorded runs.
+"""Unit tests for tol_analysis.figures: the paper's figures drawn from small recorded runs.
 
 Four tiny runs (two seeds of each method, 4 + 2 x 2 robots over generations 0-2, 2 s trials,
 min_progress lowered to 2 mm so that fitness is not all zero) are recorded once per module
@@ -17,12 +17,12 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from tol_evolution.config import load_config
-from tol_evolution.evolution import EvolutionRun
-from tol_evolution.experiment import InProcessBackend
-from tol_evolution.figures import TRAITS, Figure, make_figures
-from tol_evolution.reader import read_run
-from tol_evolution.runs import MODES, group_by_mode, load_runs
+from tol_analysis.figures import TRAITS, Figure, make_figures
+from tol_analysis.runs import MODES, group_by_mode, load_runs
+from tol_evolution.bag.reader import read_run
+from tol_evolution.run.config import load_config
+from tol_evolution.run.evolution import EvolutionRun
+from tol_evolution.run.scheduler import InProcessBackend
 from tol_sim.trial import TrialRunner
 
 matplotlib.use("Agg")

@@ -1,11 +1,11 @@
-"""Unit tests for tol_evolution.fitness: equation 8 on hand-computed paths."""
+"""Unit tests for tol_evolution.run.fitness: equation 8 on hand-computed paths."""
 
 import math
 
 import numpy as np
 import pytest
 
-from tol_evolution.fitness import (
+from tol_evolution.run.fitness import (
     TARGET_DIRECTIONS_DEG,
     TARGET_DIRECTIONS_RAD,
     TARGET_DISTANCE,

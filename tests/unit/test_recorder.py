@@ -1,6 +1,6 @@
-"""Unit tests for tol_evolution.recorder and reader: rosbag2-style MCAP run bags.
+"""Unit tests for tol_evolution.bag.recorder and reader: rosbag2-style MCAP run bags.
 
-A bag must read back exactly (tol_evolution.reader and the independent ``rosbags`` library),
+A bag must read back exactly (tol_evolution.bag.reader and the independent ``rosbags`` library),
 carry what rosbag2 tools look for (profile, schema/message encodings, channel metadata, the
 ``rosbag2`` metadata record, metadata.yaml), never overwrite a file, and survive a run killed
 at any moment: a file cut short reads up to the cut and ``repair`` makes it whole again.
@@ -18,9 +18,9 @@ import yaml
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from tol_evolution import recorder
-from tol_evolution.reader import read_run
-from tol_evolution.recorder import (
+from tol_evolution.bag import recorder
+from tol_evolution.bag.reader import read_run
+from tol_evolution.bag.recorder import (
     BagError,
     BagWriter,
     bag_files,

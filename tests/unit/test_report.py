@@ -1,4 +1,4 @@
-"""Unit tests for tol_evolution.report: report.md and report.json from stats and figures.
+"""Unit tests for tol_analysis.report: report.md and report.json from stats and figures.
 
 The runs are synthetic (tests/unit/test_stats.make_run) and the figures are small stand-ins
 with the fields of figures.Figure, so these tests depend on neither bags nor matplotlib.
@@ -15,8 +15,8 @@ from typing import Any
 import pytest
 from test_stats import EL, EO, learning_runs, make_run, rising, sized
 
-from tol_evolution import report, stats
-from tol_evolution.runs import DESCRIPTORS
+from tol_analysis import report, stats
+from tol_analysis.runs import DESCRIPTORS
 
 
 @dataclass

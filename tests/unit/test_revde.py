@@ -1,4 +1,4 @@
-"""Unit tests for tol_evolution.revde: the reversible mutation, crossover and the RevDEknn
+"""Unit tests for tol_evolution.optim.revde: the reversible mutation, crossover and the RevDEknn
 ask/tell schedule (counts, bounds, elitism, surrogate, determinism, errors)."""
 
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from tol_evolution.revde import (
+from tol_evolution.optim.revde import (
     RevDEkNN,
     RevDEParams,
     reversible_matrix,

@@ -1,6 +1,7 @@
-"""Unit tests for tol_evolution.experiment: scoring batches, the robot assessment state
-machine (learning_batches), and the Scheduler's retries and resume cache -- over fake backends
-that answer instantly, so no physics and no ROS (one InProcessBackend test runs pybullet)."""
+"""Unit tests for tol_evolution.run.assessment and run.scheduler: scoring batches, the robot
+assessment state machine (learning_batches), and the Scheduler's retries and resume cache --
+over fake backends that answer instantly, so no physics and no ROS (one InProcessBackend test
+runs pybullet)."""
 
 from __future__ import annotations
 
@@ -11,27 +12,21 @@ import pytest
 
 from tol_controller.body import parse_body
 from tol_controller.brain import Brain
-from tol_evolution.experiment import (
+from tol_evolution.optim.revde import RevDEkNN, RevDEParams
+from tol_evolution.run.assessment import (
     PHASE_INHERITED,
     PHASE_LEARNING,
     Batch,
-    InProcessBackend,
     RobotResult,
-    Scheduler,
     TrialScore,
     brain_fitness,
     learning_batches,
     score_batch,
 )
-from tol_evolution.fitness import FitnessParams, score_path, target_point
-from tol_evolution.revde import RevDEkNN, RevDEParams
-from tol_sim.trial import (
-    STATUS_INVALID,
-    STATUS_OK,
-    STATUS_UNSTABLE,
-    TrialOutcome,
-    TrialRunner,
-)
+from tol_evolution.run.fitness import FitnessParams, score_path, target_point
+from tol_evolution.run.scheduler import InProcessBackend, Scheduler
+from tol_sim.outcome import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
+from tol_sim.trial import TrialRunner
 
 BODY = parse_body({"type": "core", "children": {
     "left": {"type": "hinge", "children": {"front": {"type": "brick"}}},

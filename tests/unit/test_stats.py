@@ -1,4 +1,4 @@
-"""Unit tests for tol_evolution.stats: the numbers and verdicts answering RQ1-RQ3.
+"""Unit tests for tol_analysis.stats: the numbers and verdicts answering RQ1-RQ3.
 
 Every run here is built by hand (runs.Robot, runs.Generation, runs.RunData) with numbers chosen
 so the expected statistics are known: robots built to reach a level, Mann-Whitney tests of
@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from scipy import stats as sps
 
-from tol_evolution import stats
-from tol_evolution.runs import DESCRIPTORS, Generation, Robot, RunData
+from tol_analysis import stats
+from tol_analysis.runs import DESCRIPTORS, Generation, Robot, RunData
 
 EO, EL = "evolution_only", "evolution_learning"
 BASE_DESCRIPTORS: dict[str, float] = {"size": 7.0, "bricks": 2.0, "hinges": 4.0,

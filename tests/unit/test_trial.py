@@ -13,14 +13,8 @@ import pytest
 from tol_controller.body import load_body, parse_body, robots_dir
 from tol_controller.brain import Brain
 from tol_controller.controller import ControllerSettings
-from tol_sim.trial import (
-    SAMPLE_PERIOD,
-    STATUS_INVALID,
-    STATUS_OK,
-    STATUS_UNSTABLE,
-    TrialRunner,
-    run_trial,
-)
+from tol_sim.outcome import SAMPLE_PERIOD, STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE
+from tol_sim.trial import TrialRunner, run_trial
 from tol_sim.world import PhysicsSettings
 
 ROBOTS = ("spider", "snake", "gecko")
@@ -224,7 +218,7 @@ def test_a_body_without_hinges_has_an_ok_trial_and_stays_put():
 ])
 def test_start_heading_sets_the_initial_theta_toward_each_target(heading, thetas):
     from tol_controller.steering import heading_error
-    from tol_evolution.fitness import TARGET_DIRECTIONS_RAD, target_point
+    from tol_evolution.run.fitness import TARGET_DIRECTIONS_RAD, target_point
 
     physics = PhysicsSettings() if heading is None else PhysicsSettings(start_heading=heading)
     runner = TrialRunner(physics)

@@ -40,17 +40,9 @@ from tol_controller.body import DEFAULT_ROBOT, BodyError, load_body, resolve_rob
 from tol_controller.brain import BrainError
 from tol_controller.controller import ControllerSettings
 from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
-from tol_sim.trial import (
-    SAMPLE_PERIOD,
-    STATUS_INVALID,
-    STATUS_OK,
-    STATUS_UNSTABLE,
-    TrialRunner,
-)
+from tol_sim.outcome import SAMPLE_PERIOD, path_samples, result_fields
+from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
-
-_STATUS = {STATUS_OK: TrialResult.STATUS_OK, STATUS_UNSTABLE: TrialResult.STATUS_UNSTABLE,
-           STATUS_INVALID: TrialResult.STATUS_INVALID}
 
 
 def _number_parameter(node: Node, name: str, kind: str) -> float | int:
@@ -261,13 +253,8 @@ class SimNode(Node):
             for k, brain in enumerate(brains):
                 for target in req.targets:
                     out = self.runner.run(body, brain, (target.x, target.y), req.duration)
-                    r = TrialResult(id=req.id, brain_index=k, target=target,
-                                    status=_STATUS[out.status], error=out.error,
-                                    sample_period=out.sample_period,
-                                    path_length=out.path_length, sim_time=out.sim_time,
-                                    wall_time=out.wall_time, worker=worker)
-                    r.path = [PathSample(t=float(s[0]), x=float(s[1]), y=float(s[2]),
-                                         heading=float(s[3])) for s in out.path]
+                    r = TrialResult(target=target, **result_fields(out, req.id, k, worker))
+                    r.path = [PathSample(**s) for s in path_samples(out.path)]
                     results.append(r)
         response.ok, response.results = True, results
         return response

@@ -10,41 +10,21 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from tol_controller.body import Body
 from tol_controller.brain import Brain, BrainError
 from tol_controller.controller import ControllerSettings, TargetedLocomotionController
+from tol_sim.outcome import (
+    SAMPLE_PERIOD,
+    STATUS_INVALID,
+    STATUS_OK,
+    STATUS_UNSTABLE,
+    TrialOutcome,
+)
 from tol_sim.world import PhysicsSettings, World
-
-STATUS_OK, STATUS_UNSTABLE, STATUS_INVALID = "ok", "unstable", "invalid"
-SAMPLE_PERIOD = 0.2
-
-
-@dataclass
-class TrialOutcome:
-    """A trial's path (rows t, x, y, heading) and how it ended."""
-
-    path: np.ndarray
-    target: tuple[float, float]
-    status: str = STATUS_OK
-    error: str = ""
-    sample_period: float = SAMPLE_PERIOD
-    sim_time: float = 0.0
-    wall_time: float = 0.0
-    extras: dict = field(default_factory=dict)
-
-    @property
-    def ok(self) -> bool:
-        return self.status == STATUS_OK
-
-    @property
-    def path_length(self) -> float:
-        if len(self.path) < 2:
-            return 0.0
-        return float(np.sum(np.hypot(np.diff(self.path[:, 1]), np.diff(self.path[:, 2]))))
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,6 @@ import time
 
 import numpy as np
 import rclpy
-from ament_index_python.packages import get_package_prefix
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -32,13 +31,10 @@ from tol_controller.body import DEFAULT_ROBOT, brain_file_for, load_body, resolv
 from tol_controller.brain import load_brain
 from tol_controller.messages import stamp_seconds
 from tol_controller.steering import heading_error, yaw_from_quaternion
-from tol_evolution.fitness import score_path, target_point
-from tol_sim.trial import SAMPLE_PERIOD, TrialRunner
-
-
-def executable(pkg: str, exe: str) -> str:
-    """Resolve an executable through the ament index, as `ros2 run` does."""
-    return os.path.join(get_package_prefix(pkg), "lib", pkg, exe)
+from tol_evolution.cli.executables import executable
+from tol_evolution.run.fitness import score_path, target_point
+from tol_sim.outcome import SAMPLE_PERIOD
+from tol_sim.trial import TrialRunner
 
 
 def start(pkg: str, exe: str, *params: str) -> subprocess.Popen:

@@ -45,7 +45,7 @@ controller:              # tol_controller.controller.ControllerSettings
   control_rate: 8.0
   integrator: rk4
   steering_exponent: 7.0
-fitness:                 # tol_evolution.fitness.FitnessParams, equation 8
+fitness:                 # tol_evolution.run.fitness.FitnessParams, equation 8
   omega: 0.01
   epsilon: 1.0e-10
   min_progress: 0.10

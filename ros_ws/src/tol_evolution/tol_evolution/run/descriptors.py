@@ -1,8 +1,5 @@
-"""Morphological descriptors of a body (the authors' definitions, in grid cells), and
-`describe BODY`, which prints them as JSON.
-
-    ros2 run tol_evolution describe spider
-    ros2 run tol_evolution describe my_robot.yaml --indent 2
+"""Morphological descriptors of a body (the authors' definitions, in grid cells); the
+`describe` command (tol_evolution.cli.describe) prints them as JSON.
 
 Every module occupies one integer grid cell (tol_controller.body; the core at the origin, z up).
 With m modules (core included):
@@ -29,21 +26,9 @@ negative cells cannot wrap), and keeps no state between calls.
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from collections import Counter
 
-from tol_controller.body import (
-    BRICK,
-    CORE,
-    FACES,
-    HINGE,
-    Body,
-    BodyError,
-    load_body,
-    resolve_robot_file,
-)
+from tol_controller.body import BRICK, CORE, FACES, HINGE, Body
 
 # Symmetry of a mirror that has no module off its axis (the authors' code: 0).
 NO_OFF_AXIS_SYMMETRY = 0.0
@@ -118,27 +103,3 @@ def describe(body: Body, *, no_off_axis_symmetry: float = NO_OFF_AXIS_SYMMETRY
         "mirror_x": mirror_x,
         "mirror_y": mirror_y,
     }
-
-
-def main(argv: list[str] | None = None) -> None:
-    """`describe BODY`: print the descriptors of a robot file or example as JSON (exit 2 on a
-    file that cannot be read as a body, or an option out of range)."""
-    ap = argparse.ArgumentParser(prog="describe", description=__doc__.split("\n")[0])
-    ap.add_argument("body", help="robot description file (JSON/YAML) or example name")
-    ap.add_argument("--indent", type=int, default=None, help="pretty-print the JSON")
-    ap.add_argument("--no-off-axis-symmetry", type=float, default=NO_OFF_AXIS_SYMMETRY,
-                    metavar="S", help="symmetry of a mirror with no module off its axis "
-                                      f"(default {NO_OFF_AXIS_SYMMETRY}, as the authors)")
-    args = ap.parse_args(argv)
-    try:
-        body = load_body(resolve_robot_file(args.body))
-        result = describe(body, no_off_axis_symmetry=args.no_off_axis_symmetry)
-    except (BodyError, FileNotFoundError, ValueError) as exc:
-        print(f"describe: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    json.dump(result, sys.stdout, indent=args.indent)
-    sys.stdout.write("\n")
-
-
-if __name__ == "__main__":
-    main()

@@ -21,14 +21,15 @@ from typing import Any
 from tol_controller.body import BodyError, brain_file_for, load_body, resolve_robot_file
 from tol_controller.brain import BrainError, load_brain
 from tol_controller.controller import ControllerSettings
-from tol_evolution.fitness import (
+from tol_evolution.run.fitness import (
     TARGET_DIRECTIONS_DEG,
     TARGET_DISTANCE,
     FitnessParams,
     score_path,
     target_point,
 )
-from tol_sim.trial import TrialOutcome, TrialRunner
+from tol_sim.outcome import TrialOutcome
+from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings
 
 

@@ -16,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tol_evolution.runs import AnalysisError, group_by_mode, load_runs
+from tol_analysis.runs import AnalysisError, group_by_mode, load_runs
 
 
 def analyze(paths: list[str], out: Path | None = None, render_robots: bool = True) -> Path:
@@ -25,9 +25,9 @@ def analyze(paths: list[str], out: Path | None = None, render_robots: bool = Tru
     import matplotlib
 
     matplotlib.use("Agg")
-    from tol_evolution.figures import make_figures
-    from tol_evolution.report import write_report
-    from tol_evolution.stats import research_questions
+    from tol_analysis.figures import make_figures
+    from tol_analysis.report import write_report
+    from tol_analysis.stats import research_questions
 
     runs = load_runs(paths)
     groups = group_by_mode(runs)

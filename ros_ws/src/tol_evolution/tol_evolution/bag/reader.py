@@ -1,6 +1,6 @@
 """Read a run back from its bag: config, trials, individuals, generations, events.
 
-    from tol_evolution.reader import read_run
+    from tol_evolution.bag.reader import read_run
     run = read_run("runs/2026-12-13/evolution_learning-seed1")   # a run dir or its bag dir
     run.individuals[0].learned_fitness, len(run.trials), run.config["evolution"]
 
@@ -20,7 +20,9 @@ from typing import Any
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from tol_evolution.recorder import BagError, bag_files, is_complete, read_records
+from tol_evolution.bag.recorder import BagError, bag_files, is_complete, read_records
+from tol_evolution.bag.records import trial_key_of
+from tol_evolution.run.assessment import TrialKey
 
 
 @dataclass
@@ -33,8 +35,10 @@ class RunRecords:
     events: list[Any] = field(default_factory=list)
     partial: bool = False
 
-    def trial_key(self, t: Any) -> tuple[int, str, int, int, int]:
-        return (t.robot_id, t.phase, t.iteration, t.candidate, t.target_index)
+    @staticmethod
+    def trial_key(t: Any) -> TrialKey:
+        """The key of one of ``trials`` (robot, phase, iteration, candidate, target)."""
+        return trial_key_of(t)
 
 
 def bag_dir_of(path: str | Path) -> Path:

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 
-from tol_evolution.fitness import FitnessParams, score_path
-from tol_evolution.runs import DESCRIPTORS, MODE_LABELS, MODES, RunData
+from tol_analysis.runs import DESCRIPTORS, MODE_LABELS, MODES, RunData
+from tol_evolution.run.fitness import FitnessParams, score_path
 
 EO, EL = MODES
 SHORT_LABELS = {EO: "EO", EL: "E+L"}

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.neighbors import KNeighborsRegressor
 
-from tol_evolution.ea import require_int, require_number, require_probability
+from tol_evolution.optim.ea import require_int, require_number, require_probability
 
 
 @dataclass(frozen=True)
@@ -60,8 +60,8 @@ class RevDEParams:
     clip_initial: clip the first population's perturbations too (the authors did not).
 
     In an experiment, lower, upper and init_sigma derive from the genome's gait scale
-    (tol_evolution.decode.GaitScale; the config refuses values set apart from it). The defaults
-    are those of the authors' scale, w = 2o - 1 in [-3, 1].
+    (tol_evolution.genome.decode.GaitScale; the config refuses values set apart from it). The
+    defaults are those of the authors' scale, w = 2o - 1 in [-3, 1].
     """
 
     population: int = 10

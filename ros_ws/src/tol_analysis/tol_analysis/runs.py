@@ -21,9 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from tol_controller.body import Body, parse_body, tree_from_modules
-from tol_evolution.reader import read_run
-from tol_evolution.recorder import BagError, bag_files
+from tol_controller.body import Body
+from tol_evolution.bag.reader import read_run
+from tol_evolution.bag.recorder import BagError, bag_files
+from tol_evolution.bag.records import body_from_record, body_record_of
+from tol_sim.outcome import path_array
 
 MODES = ("evolution_only", "evolution_learning")
 MODE_LABELS = {"evolution_only": "Evolution Only", "evolution_learning": "Evolution + Learning"}
@@ -56,7 +58,7 @@ class Robot:
 
     def to_body(self) -> Body:
         """The robot's body (for pictures, re-simulation, describe)."""
-        return parse_body(tree_from_modules(self.body["modules"]), name=self.body["name"])
+        return body_from_record(self.body)
 
     @property
     def velocity(self) -> float:
@@ -168,8 +170,7 @@ def load_run(path: str | Path) -> RunData:
         rid = int(t.robot_id)
         if rid not in best_w or tuple(t.weights) != best_w[rid]:
             continue
-        path_arr = np.array([(s.t, s.x, s.y, s.heading) for s in t.result.path],
-                            dtype=float).reshape(-1, 4)
+        path_arr = path_array(t.result.path)
         trials.setdefault(rid, {}).setdefault((t.iteration, t.candidate), []).append(
             (int(t.target_index), float(t.target_direction), path_arr))
     robots = {}
@@ -182,9 +183,7 @@ def load_run(path: str | Path) -> RunData:
             rid, int(i.generation), tuple(int(p) for p in i.parents),
             float(i.inherited_fitness), float(i.learned_fitness), float(i.learning_delta),
             int(i.assessments), dict(zip(i.descriptor_names, map(float, i.descriptor_values))),
-            {"name": i.body.name, "modules": [{"parent": m.parent, "face": m.face,
-                                               "type": m.type, "rotation": m.rotation}
-                                              for m in i.body.modules]},
+            body_record_of(i.body),
             i.failure, [(d, p) for _, d, p in sorted(first, key=lambda x: x[0])])
     gens = [Generation(int(g.generation), [int(x) for x in g.population], float(g.mean_fitness),
                        float(g.max_fitness), int(g.robots_built), int(g.evaluations),

@@ -6,9 +6,9 @@
 
 For each repetition (seed 1..R) and each method it runs `experiment` (Evolution Only and
 Evolution + Learning, R seeds each) into ``OUT/<mode>-seed<k>`` with N sim_node workers, then
-`analyze` on OUT, and prints where the report is. A run directory that already holds a run is
-resumed (a finished one replays in seconds), so an interrupted main job continues where it
-stopped when given the same --out.
+tol_analysis's `analyze` on OUT, and prints where the report is. A run directory that already
+holds a run is resumed (a finished one replays in seconds), so an interrupted main job
+continues where it stopped when given the same --out.
 """
 
 from __future__ import annotations
@@ -22,15 +22,8 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from tol_evolution.config import ConfigError, load_config
-from tol_evolution.runs import MODES
-
-
-def _experiment_exe() -> list[str]:
-    from ament_index_python.packages import get_package_prefix
-
-    return [os.path.join(get_package_prefix("tol_evolution"), "lib", "tol_evolution",
-                         "experiment")]
+from tol_evolution.cli.executables import executable
+from tol_evolution.run.config import MODES, ConfigError, load_config
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -62,8 +55,9 @@ def main(argv: list[str] | None = None) -> None:
     for seed in range(1, args.repetitions + 1):
         for mode in args.modes:
             run_dir = out / f"{mode}-seed{seed}"
-            cmd = [*_experiment_exe(), "--preset", preset, "--mode", mode, "--seed", str(seed),
-                   "--workers", str(args.workers), "--out", str(run_dir)]
+            cmd = [executable("tol_evolution", "experiment"), "--preset", preset,
+                   "--mode", mode, "--seed", str(seed), "--workers", str(args.workers),
+                   "--out", str(run_dir)]
             if (run_dir / "bag").is_dir():
                 cmd.append("--resume")
             t0 = time.monotonic()
@@ -75,9 +69,12 @@ def main(argv: list[str] | None = None) -> None:
                   f"{s['robots_built']} robots, {s['trials']} trials "
                   f"({s['trials_replayed']} replayed) in {time.monotonic() - t0:.0f} s",
                   flush=True)
-    from tol_evolution.analyze import analyze
-
-    report = analyze([str(out)], out / "analysis", render_robots=not args.no_robots)
+    cmd = [executable("tol_analysis", "analyze"), str(out), "--out", str(out / "analysis")]
+    proc = subprocess.run(cmd + (["--no-robots"] if args.no_robots else []),
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        sys.exit(f"main_job: the analysis failed:\n{proc.stderr[-3000:]}")
+    report = proc.stdout.strip().splitlines()[-1]
     print(f"runs and analysis took {(time.monotonic() - started) / 60:.1f} min\n"
           f"report: {report}")
 

@@ -15,21 +15,21 @@ import os
 import signal
 import subprocess
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from ament_index_python.packages import get_package_prefix
 from geometry_msgs.msg import Point
+from rclpy import spin_once
 from rclpy.node import Node
-from tol_msgs.msg import TrialRequest, TrialResult
+from tol_msgs.msg import TrialRequest
 from tol_msgs.srv import RunTrials
 
 from tol_controller.messages import body_to_msg, brain_to_msg
-from tol_evolution.experiment import Batch
-from tol_sim.trial import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
+from tol_evolution.run.assessment import Batch
+from tol_sim.outcome import STATUS_INVALID, TrialOutcome, outcome_from_result
 
-_STATUS = {TrialResult.STATUS_OK: STATUS_OK, TrialResult.STATUS_UNSTABLE: STATUS_UNSTABLE,
-           TrialResult.STATUS_INVALID: STATUS_INVALID}
 SERVICE_TYPE = "tol_msgs/srv/RunTrials"
 
 
@@ -55,14 +55,7 @@ def outcomes_from(batch: Batch, response: RunTrials.Response) -> list[TrialOutco
                 for _ in batch.brains for target in batch.targets]
     if len(response.results) != batch.size:
         raise WorkerError(f"{len(response.results)} results for {batch.size} trials")
-    outs = []
-    for r in response.results:
-        path = np.array([(s.t, s.x, s.y, s.heading) for s in r.path], dtype=float).reshape(-1, 4)
-        outs.append(TrialOutcome(path, (r.target.x, r.target.y), _STATUS.get(r.status,
-                                                                            STATUS_INVALID),
-                                 r.error, r.sample_period, r.sim_time, r.wall_time,
-                                 extras={"worker": r.worker}))
-    return outs
+    return [outcome_from_result(r) for r in response.results]
 
 
 def _die_with_parent() -> None:
@@ -98,12 +91,24 @@ class _Worker:
         self.base = self.base or self.name
 
 
+def _spin_once(node: Node, timeout: float) -> None:
+    spin_once(node, timeout_sec=timeout)
+
+
 class RosWorkers:
-    """Backend over sim_node workers. ``node`` is spun by ``poll``."""
+    """Backend over sim_node workers (the Scheduler's Backend protocol).
+
+    ``node`` makes the service clients and is spun by ``spin(node, timeout)`` (rclpy's
+    spin_once; tests pass their own). A request's deadline is ``min_timeout`` or 10x its
+    expected time at ``seconds_per_sim_second`` of wall time per simulated second, whichever is
+    longer, counted from when the requests queued before it on that worker should be done.
+    """
 
     def __init__(self, node: Node, seconds_per_sim_second: float = 0.05,
-                 min_timeout: float = 60.0, depth: int = 2) -> None:
+                 min_timeout: float = 60.0, depth: int = 2,
+                 spin: Callable[[Node, float], None] = _spin_once) -> None:
         self.node = node
+        self._spin = spin
         # Requests in flight per worker: with 2, a worker starts its next batch while the
         # experiment is still scoring and recording the last one.
         self.depth = depth
@@ -145,11 +150,9 @@ class RosWorkers:
 
     def discover(self, wait: float = 5.0) -> list[str]:
         """Add every RunTrials service on the graph as a worker (not started by us)."""
-        from rclpy import spin_once
-
         end = time.monotonic() + wait
         while time.monotonic() < end:
-            spin_once(self.node, timeout_sec=0.1)
+            self._spin(self.node, 0.1)
         known = {w.name for w in self.workers}
         for service, types in self.node.get_service_names_and_types():
             if SERVICE_TYPE in types and service.endswith("/run_trials"):
@@ -162,8 +165,6 @@ class RosWorkers:
 
     def wait_ready(self, timeout: float = 60.0) -> None:
         end = time.monotonic() + timeout
-        from rclpy import spin_once
-
         while not all(w.client.service_is_ready() for w in self.workers):
             for w in self.workers:
                 if w.process is not None and w.process.poll() is not None:
@@ -173,7 +174,7 @@ class RosWorkers:
             if time.monotonic() > end:
                 missing = [w.name for w in self.workers if not w.client.service_is_ready()]
                 raise WorkerError(f"workers not ready after {timeout:g} s: {missing}")
-            spin_once(self.node, timeout_sec=0.1)
+            self._spin(self.node, 0.1)
         for w in self.workers:
             w.ready = True
 
@@ -204,9 +205,13 @@ class RosWorkers:
         w.calls.clear()
 
     def poll(self, timeout: float) -> list[tuple[int, list[TrialOutcome] | Exception, str]]:
-        from rclpy import spin_once
-
-        spin_once(self.node, timeout_sec=timeout)
+        """Spin the node for up to ``timeout`` s and return the requests that finished since
+        the last call: (ticket, outcomes, worker) for an answer, (ticket, WorkerError, worker)
+        for a broken answer, a worker that died (its process exited) or one whose oldest
+        request passed its deadline. A worker started here that died or hung is killed and
+        started again under a new name; every request it held is returned as failed, for the
+        Scheduler to send elsewhere."""
+        self._spin(self.node, timeout)
         now = time.monotonic()
         for w in self.workers:
             for ticket, call in list(w.calls.items()):

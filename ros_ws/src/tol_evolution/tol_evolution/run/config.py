@@ -13,7 +13,7 @@ The run mode is a command-line choice, not part of the file: see ``MODES`` and
 
 The physics, controller and fitness sections are checked by the classes that use them
 (``tol_sim.world.PhysicsSettings``, ``tol_controller.controller.ControllerSettings``,
-``tol_evolution.fitness.FitnessParams``), so there is one definition of each setting. The
+``tol_evolution.run.fitness.FitnessParams``), so there is one definition of each setting. The
 simulator's classes are imported on first load, not with this module, because ``tol_sim.world``
 imports pybullet.
 """
@@ -33,10 +33,10 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from tol_controller.controller import ControllerSettings
-from tol_evolution.decode import DEFAULT_GAIT_SCALE, GaitScale
-from tol_evolution.ea import EAParams, require_int, require_number, require_probability
-from tol_evolution.fitness import TARGET_DIRECTIONS_DEG, TARGET_DISTANCE, FitnessParams
-from tol_evolution.revde import RevDEParams
+from tol_evolution.genome.decode import DEFAULT_GAIT_SCALE, GaitScale
+from tol_evolution.optim.ea import EAParams, require_int, require_number, require_probability
+from tol_evolution.optim.revde import RevDEParams
+from tol_evolution.run.fitness import TARGET_DIRECTIONS_DEG, TARGET_DISTANCE, FitnessParams
 
 if TYPE_CHECKING:
     from tol_sim.world import PhysicsSettings

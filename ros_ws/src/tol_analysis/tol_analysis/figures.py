@@ -29,7 +29,7 @@ from matplotlib.patches import Circle
 from matplotlib.ticker import MaxNLocator
 from scipy import stats
 
-from tol_evolution.runs import MODE_LABELS, MODES, Robot, RunData
+from tol_analysis.runs import MODE_LABELS, MODES, Robot, RunData
 
 COLOURS = {"evolution_only": "tab:blue", "evolution_learning": "tab:purple"}
 DENSITY_CMAPS = {"evolution_only": "Blues", "evolution_learning": "Purples"}

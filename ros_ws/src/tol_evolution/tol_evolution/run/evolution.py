@@ -14,7 +14,9 @@ missing runs and is recorded -- so the run ends exactly where an uninterrupted o
 from __future__ import annotations
 
 import json
+import os
 import platform
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,27 +27,35 @@ from typing import Any
 import numpy as np
 
 from tol_controller.body import Body
-from tol_controller.messages import body_to_msg
-from tol_evolution import cppn, decode, descriptors
-from tol_evolution.config import ExperimentConfig, config_to_dict, validate_mode
-from tol_evolution.ea import Candidate, MuPlusLambda
-from tol_evolution.experiment import (
-    Backend,
-    Progress,
+from tol_evolution.bag.reader import read_run
+from tol_evolution.bag.recorder import BagWriter, bag_files, repair
+from tol_evolution.bag.records import (
+    EVENT_RESUMED,
+    event_record,
+    generation_record,
+    individual_record,
+    score_from_record,
+    trial_record,
+)
+from tol_evolution.genome import cppn, decode
+from tol_evolution.optim.ea import Candidate, MuPlusLambda
+from tol_evolution.optim.revde import RevDEkNN
+from tol_evolution.run import descriptors
+from tol_evolution.run.assessment import (
     RobotResult,
-    Scheduler,
     TrialScore,
     directions_and_targets,
     learning_batches,
     rng_for,
 )
-from tol_evolution.reader import read_run
-from tol_evolution.recorder import BagWriter, bag_files, repair
-from tol_evolution.revde import RevDEkNN
-from tol_sim.trial import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
+from tol_evolution.run.config import ExperimentConfig, config_to_dict, validate_mode
+from tol_evolution.run.scheduler import Backend, Progress, Scheduler
 
 _RNG_LEARN = 1
 RUN_FILE = "run.json"
+# For crash tests: a run kills itself with SIGKILL right after recording this many new trials,
+# so a test interrupts it at the same point every time (unset or 0: never).
+KILL_AFTER_ENV = "TOL_TEST_KILL_AFTER_TRIALS"
 
 
 class RunError(RuntimeError):
@@ -106,6 +116,8 @@ class EvolutionRun:
         self.cache: dict[tuple, TrialScore] = {}
         self.evaluations = 0
         self.trials = 0
+        self._new_trials = 0
+        self._kill_after = int(os.environ.get(KILL_AFTER_ENV, "0") or 0)
 
     # -- genome operations (all randomness from the generators the EA hands in) ----------
     def _init(self, rng: np.random.Generator) -> Genomes:
@@ -155,24 +167,13 @@ class EvolutionRun:
             writer.write("/config", {"data": json.dumps(
                 {**self.run_info, "versions": versions()}, sort_keys=True)})
         else:
-            self._event(writer, "resumed", "", None,
+            self._event(writer, EVENT_RESUMED, "", None,
                         f"session {len(existing)}: {len(self.cache)} trials recorded before")
         return writer
 
     def _load_cache(self, run: Any) -> None:
-        statuses = {0: STATUS_OK, 1: STATUS_UNSTABLE, 2: STATUS_INVALID}
         for t in run.trials:
-            r = t.result
-            path = np.array([(p.t, p.x, p.y, p.heading) for p in r.path],
-                            dtype=float).reshape(-1, 4)
-            # The whole outcome comes back (status and error included): a replayed body that
-            # could not be simulated must stop learning exactly where the original run did.
-            outcome = TrialOutcome(path, (r.target.x, r.target.y), statuses[r.status], r.error,
-                                   r.sample_period, r.sim_time, r.wall_time,
-                                   {"worker": r.worker})
-            s = TrialScore(t.robot_id, t.generation, t.phase, t.iteration, t.candidate,
-                           t.target_index, t.target_direction, np.asarray(t.weights), outcome,
-                           t.beta, t.alpha, t.theta, t.gamma, t.fitness)
+            s = score_from_record(t)
             self.cache[s.key] = s
         self.recorded_individuals = {int(i.id) for i in run.individuals}
         self.recorded_generations = {int(g.generation) for g in run.generations}
@@ -180,47 +181,23 @@ class EvolutionRun:
     @staticmethod
     def _event(writer: BagWriter, kind: str, worker: str, robot: int | None,
                detail: str) -> None:
-        writer.write("/events", {"kind": kind, "worker": worker, "has_robot": robot is not None,
-                                 "robot_id": robot or 0, "detail": detail})
+        writer.write("/events", event_record(kind, worker, robot, detail))
 
     def _record_trials(self, writer: BagWriter, scores: list[TrialScore]) -> None:
         for s in scores:
-            out = s.outcome
-            writer.write("/trials", {
-                "robot_id": s.robot_id, "generation": s.generation, "phase": s.phase,
-                "iteration": s.iteration, "candidate": s.candidate,
-                "weights": [float(w) for w in s.weights], "target_index": s.target_index,
-                "target_direction": s.direction, "beta": s.beta, "alpha": s.alpha,
-                "theta": s.theta, "gamma": s.gamma, "fitness": s.fitness,
-                "result": {
-                    "id": f"robot-{s.robot_id}/iter-{s.iteration}", "brain_index": s.candidate,
-                    "target": {"x": float(out.target[0]), "y": float(out.target[1]), "z": 0.0},
-                    "status": {"ok": 0, "unstable": 1, "invalid": 2}[out.status],
-                    "error": out.error,
-                    "path": [{"t": float(p[0]), "x": float(p[1]), "y": float(p[2]),
-                              "heading": float(p[3])} for p in out.path],
-                    "sample_period": out.sample_period, "path_length": out.path_length,
-                    "sim_time": out.sim_time, "wall_time": out.wall_time,
-                    "worker": str(out.extras.get("worker", ""))}})
+            writer.write("/trials", trial_record(s))
+            self._new_trials += 1
+            if self._new_trials == self._kill_after:
+                # The crash test's kill point (KILL_AFTER_ENV): as kill -9, nothing flushed.
+                os.kill(os.getpid(), signal.SIGKILL)
 
     def _record_individual(self, writer: BagWriter, c: Candidate, body: Body,
                            r: RobotResult) -> None:
         if c.id in self.recorded_individuals:
             return
-        d = descriptors.describe(body)
-        msg = body_to_msg(body)
-        writer.write("/individuals", {
-            "id": c.id, "parents": list(c.parents), "generation": c.generation,
-            "body_genome": c.genome.body.to_json(), "brain_genome": c.genome.brain.to_json(),
-            "body": {"name": msg.name, "modules": [
-                {"parent": m.parent, "face": m.face, "type": m.type, "rotation": m.rotation}
-                for m in msg.modules]},
-            "inherited_weights": [float(w) for w in r.inherited_weights],
-            "best_weights": [float(w) for w in r.best_weights],
-            "inherited_fitness": r.inherited_fitness, "learned_fitness": r.learned_fitness,
-            "learning_delta": r.learning_delta, "assessments": r.assessments,
-            "trials": r.trials, "failure": r.failure,
-            "descriptor_names": list(d), "descriptor_values": [float(v) for v in d.values()]})
+        writer.write("/individuals", individual_record(
+            c.id, c.parents, c.generation, (c.genome.body, c.genome.brain), body, r,
+            descriptors.describe(body)))
         self.recorded_individuals.add(c.id)
 
     # -- the run -----------------------------------------------------------------------
@@ -269,12 +246,9 @@ class EvolutionRun:
                 fit = np.array([f for _, f in ea.population])
                 p.best, p.mean = float(fit.max()), float(fit.mean())
                 if ea.generation not in self.recorded_generations:
-                    writer.write("/generations", {
-                        "generation": ea.generation,
-                        "population": [c.id for c, _ in ea.population],
-                        "mean_fitness": p.mean, "max_fitness": p.best,
-                        "robots_built": ea.robots_built, "evaluations": self.evaluations,
-                        "trials": self.trials})
+                    writer.write("/generations", generation_record(
+                        ea.generation, [c.id for c, _ in ea.population], p.mean, p.best,
+                        ea.robots_built, self.evaluations, self.trials))
                     self.recorded_generations.add(ea.generation)
                 self.log(p.line())
         finally:

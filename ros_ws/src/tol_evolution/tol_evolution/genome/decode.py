@@ -37,7 +37,7 @@ from tol_controller.body import (
     parse_body,
 )
 from tol_controller.brain import Brain
-from tol_evolution.cppn import Genome, NeatParams
+from tol_evolution.genome.cppn import Genome, NeatParams
 
 # Body CPPN: inputs (after the bias) x, y, z, depth; outputs brick, hinge, empty, rot 0, rot 90.
 BODY_INPUTS = 4

@@ -1,0 +1,124 @@
+"""Every record a run bag holds, and every conversion to and from it, in one place.
+
+A run bag (tol_evolution.bag.recorder) has five topics, each with a tol_msgs type:
+
+    /config        std_msgs/String             the run's mode, seed, config and versions (JSON)
+    /trials        tol_msgs/TrialRecord         one per trial: key, brain, result, eq. 8 terms
+    /individuals   tol_msgs/Individual          one per robot: genomes, body, brains, fitness
+    /generations   tol_msgs/GenerationSummary   one per generation: population, mean/max
+    /events        tol_msgs/RunEvent            workers that failed, resumes
+
+The writer is handed plain dicts with the messages' fields (``*_record`` below); the reader gives
+back objects with the same fields, decoded from the schema in the bag (``*_from_record``).
+Nothing here imports rclpy, pybullet or the tol_msgs Python package, so a bag reads anywhere;
+the event kinds mirror RunEvent's KIND_* constants and the status codes TrialResult's
+STATUS_* (tests check both).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from tol_controller.body import Body, parse_body, tree_from_modules
+from tol_evolution.run.assessment import RobotResult, TrialKey, TrialScore
+from tol_sim.outcome import outcome_from_result, path_samples, result_fields
+
+# RunEvent.KIND_*: what happened to a run that is not a result.
+EVENT_WORKER_FAILED = "worker_failed"
+EVENT_BATCH_RETRIED = "batch_retried"
+EVENT_RESUMED = "resumed"
+EVENT_INFO = "info"
+EVENT_KINDS = (EVENT_WORKER_FAILED, EVENT_BATCH_RETRIED, EVENT_RESUMED, EVENT_INFO)
+
+
+def _floats(values: Any) -> list[float]:
+    return [float(v) for v in values]
+
+
+# -- bodies --------------------------------------------------------------------------------
+def body_record(body: Body) -> dict[str, Any]:
+    """tol_msgs/Body fields of a body: its modules breadth-first, each naming its parent."""
+    return {"name": body.name, "modules": [
+        {"parent": m.parent, "face": m.face, "type": m.type, "rotation": m.rotation}
+        for m in body.modules]}
+
+
+def body_record_of(msg: Any) -> dict[str, Any]:
+    """The body record (plain dict) of a decoded tol_msgs/Body."""
+    return {"name": msg.name, "modules": [
+        {"parent": m.parent, "face": m.face, "type": m.type, "rotation": m.rotation}
+        for m in msg.modules]}
+
+
+def body_from_record(record: Mapping[str, Any] | Any) -> Body:
+    """Rebuild and validate a body from a body record or a decoded tol_msgs/Body."""
+    if not isinstance(record, Mapping):
+        record = body_record_of(record)
+    return parse_body(tree_from_modules(record["modules"]), name=record["name"])
+
+
+# -- trials --------------------------------------------------------------------------------
+def trial_key_of(record: Any) -> TrialKey:
+    """The key of a decoded /trials record (see run.assessment.trial_key)."""
+    return (int(record.robot_id), str(record.phase), int(record.iteration),
+            int(record.candidate), int(record.target_index))
+
+
+def trial_record(s: TrialScore) -> dict[str, Any]:
+    """tol_msgs/TrialRecord fields of a scored trial, its whole outcome included."""
+    out = s.outcome
+    result = result_fields(out, f"robot-{s.robot_id}/iter-{s.iteration}", s.candidate,
+                           str(out.extras.get("worker", "")))
+    result["target"] = {"x": float(out.target[0]), "y": float(out.target[1]), "z": 0.0}
+    result["path"] = path_samples(out.path)
+    return {"robot_id": s.robot_id, "generation": s.generation, "phase": s.phase,
+            "iteration": s.iteration, "candidate": s.candidate, "weights": _floats(s.weights),
+            "target_index": s.target_index, "target_direction": s.direction,
+            "beta": s.beta, "alpha": s.alpha, "theta": s.theta, "gamma": s.gamma,
+            "fitness": s.fitness, "result": result}
+
+
+def score_from_record(t: Any) -> TrialScore:
+    """The TrialScore a decoded /trials record holds (a resumed run's cache)."""
+    return TrialScore(int(t.robot_id), int(t.generation), str(t.phase), int(t.iteration),
+                      int(t.candidate), int(t.target_index), float(t.target_direction),
+                      np.asarray(t.weights, dtype=float), outcome_from_result(t.result),
+                      t.beta, t.alpha, t.theta, t.gamma, t.fitness)
+
+
+# -- individuals, generations, events ------------------------------------------------------
+def individual_record(robot_id: int, parents: tuple[int, ...], generation: int,
+                      genomes: tuple[Any, Any], body: Body, r: RobotResult,
+                      descriptors: Mapping[str, float]) -> dict[str, Any]:
+    """tol_msgs/Individual fields: one robot, its genomes (body, brain), body and result."""
+    body_genome, brain_genome = genomes
+    return {
+        "id": robot_id, "parents": list(parents), "generation": generation,
+        "body_genome": body_genome.to_json(), "brain_genome": brain_genome.to_json(),
+        "body": body_record(body),
+        "inherited_weights": _floats(r.inherited_weights), "best_weights": _floats(r.best_weights),
+        "inherited_fitness": r.inherited_fitness, "learned_fitness": r.learned_fitness,
+        "learning_delta": r.learning_delta, "assessments": r.assessments,
+        "trials": r.trials, "failure": r.failure,
+        "descriptor_names": list(descriptors),
+        "descriptor_values": _floats(descriptors.values())}
+
+
+def generation_record(generation: int, population: list[int], mean_fitness: float,
+                      max_fitness: float, robots_built: int, evaluations: int,
+                      trials: int) -> dict[str, Any]:
+    """tol_msgs/GenerationSummary fields."""
+    return {"generation": generation, "population": list(population),
+            "mean_fitness": mean_fitness, "max_fitness": max_fitness,
+            "robots_built": robots_built, "evaluations": evaluations, "trials": trials}
+
+
+def event_record(kind: str, worker: str, robot: int | None, detail: str) -> dict[str, Any]:
+    """tol_msgs/RunEvent fields; ``kind`` is one of EVENT_KINDS."""
+    if kind not in EVENT_KINDS:
+        raise ValueError(f"unknown event kind {kind!r}; known: {', '.join(EVENT_KINDS)}")
+    return {"kind": kind, "worker": worker, "has_robot": robot is not None,
+            "robot_id": robot or 0, "detail": detail}

@@ -1,0 +1,78 @@
+"""`experiment`: run one experiment (a method and a seed) and record it to a bag.
+
+    ros2 run tol_evolution experiment --preset quick --mode evolution_learning --seed 1 \\
+        --workers 2 --out runs/quick-el-1            # starts 2 sim_node workers itself
+    ros2 run tol_evolution experiment ... --resume   # continue a stopped run (even kill -9)
+    ros2 run tol_evolution experiment ... --workers 0 --discover   # use workers already up
+    ros2 run tol_evolution experiment ... --in-process             # no ROS: trials run here
+
+The run (tol_evolution.run.evolution.EvolutionRun) sends batches of trials to ``sim_node``
+workers through their ``run_trials`` service (tol_evolution.ros), keeping every worker busy,
+and records to ``OUT/bag`` (MCAP). The config and mode are checked before any worker starts;
+arguments this command does not know go to rclpy (``--ros-args ...``). Prints the run's
+summary as one JSON line; exit 2 with the reason on a bad config, mode or run directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
+from tol_evolution.run.evolution import EvolutionRun, RunError
+
+
+def run_in_process(cfg: ExperimentConfig, mode: str, seed: int, out: str, resume: bool,
+                   log=print) -> dict:
+    """The experiment with its trials run in this process (no ROS): debugging, benchmarks."""
+    from tol_evolution.run.scheduler import InProcessBackend
+    from tol_sim.trial import TrialRunner
+
+    backend = InProcessBackend(TrialRunner(cfg.physics_settings(), cfg.controller_settings()))
+    return EvolutionRun(cfg, mode, seed, out, backend, resume, log).run()
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="experiment", description=__doc__.split("\n")[0])
+    ap.add_argument("--preset", default="quick", help="quick, paper or a YAML file")
+    ap.add_argument("--mode", required=True, help="evolution_only or evolution_learning")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2, help="sim_node workers to start")
+    ap.add_argument("--discover", action="store_true", help="also use running workers")
+    ap.add_argument("--in-process", action="store_true",
+                    help="run trials in this process, without ROS (debugging, benchmarks)")
+    ap.add_argument("--out", required=True, help="run directory")
+    ap.add_argument("--resume", action="store_true", help="continue the run in --out")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = parser()
+    args, ros_args = ap.parse_known_args(argv)
+    if args.workers < 0:
+        ap.error("--workers must be >= 0")
+    try:
+        cfg = load_config(args.preset)
+        validate_mode(args.mode)
+    except (ConfigError, ValueError, FileNotFoundError) as exc:
+        print(f"experiment: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    try:
+        if args.in_process:
+            summary = run_in_process(cfg, args.mode, args.seed, args.out, args.resume)
+        else:
+            from tol_evolution.ros.evolution_node import run_over_ros
+
+            summary = run_over_ros(cfg, args.mode, args.seed, args.workers, args.out,
+                                   args.resume, args.discover, ros_args)
+    except (RunError, ConfigError) as exc:
+        print(f"experiment: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        raise SystemExit(130) from None
+    print(json.dumps(summary))
+
+
+if __name__ == "__main__":
+    main()

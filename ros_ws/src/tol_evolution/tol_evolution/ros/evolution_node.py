@@ -1,0 +1,100 @@
+"""An experiment over ROS workers: the `evolution_node` and the ROS half of `experiment`.
+
+    ros2 run tol_evolution evolution_node --ros-args -p preset:=quick \\
+        -p mode:=evolution_only -p seed:=1 -p workers:=2 -p out:=runs/quick-eo-1
+
+Both run the same experiment (tol_evolution.run.evolution.EvolutionRun) over a pool of
+``sim_node`` workers (tol_evolution.ros.workers): spawned here (``workers``) and/or found on the
+ROS graph (``discover``: other machines of the same ROS domain included). See
+tol_evolution.cli.experiment for the command line.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from tol_evolution.ros.workers import RosWorkers, WorkerError
+from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
+from tol_evolution.run.evolution import EvolutionRun, RunError
+
+
+def worker_params(cfg: ExperimentConfig) -> list[str]:
+    """The physics and controller settings of the config, as sim_node parameters."""
+    c = cfg.controller_settings()
+    # Every physics setting (sim_node declares them all), so a worker's world is the config's.
+    physics = [f"{key}:={value!r}" for key, value in cfg.physics.items()]
+    return physics + [f"control_rate:={c.control_rate}", f"integrator:={c.integrator}",
+                      f"steering_exponent:={c.steering_exponent}"]
+
+
+def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, workers: int,
+                     out: str, resume: bool, discover: bool,
+                     log: Callable[[str], None]) -> dict:
+    """Start ``workers`` sim_nodes (and find running ones with ``discover``), wait until they
+    serve, run the experiment over them and stop the ones started here."""
+    pool = RosWorkers(node)
+    try:
+        if workers:
+            pool.spawn(workers, worker_params(cfg), log_dir=os.path.join(out, "workers"))
+        if discover:
+            pool.discover()
+        if not pool.workers:
+            raise WorkerError("no workers: use --workers N to start some or --discover to find "
+                              "running sim_node workers")
+        pool.wait_ready()
+        log(f"{len(pool.workers)} workers: {', '.join(w.name for w in pool.workers)}")
+        return EvolutionRun(cfg, mode, seed, out, pool, resume, log).run()
+    finally:
+        pool.close()
+
+
+def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, workers: int, out: str,
+                 resume: bool, discover: bool, ros_args: list[str]) -> dict:
+    """`experiment` over ROS: a node named ``experiment`` for the length of the run. A worker
+    problem is raised as RunError (the command prints it)."""
+    rclpy.init(args=ros_args)
+    node = rclpy.create_node("experiment")
+    try:
+        return run_with_workers(node, cfg, mode, seed, workers, out, resume, discover, print)
+    except WorkerError as exc:
+        raise RunError(str(exc)) from None
+    except ExternalShutdownException:
+        raise KeyboardInterrupt from None
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def node_main(args: list[str] | None = None) -> None:
+    """`evolution_node`: the experiment configured by ROS parameters."""
+    rclpy.init(args=args)
+    node = rclpy.create_node("evolution_node")
+    p = node.declare_parameter
+    preset, mode = p("preset", "quick").value, p("mode", "evolution_learning").value
+    seed, workers = int(p("seed", 0).value), int(p("workers", 2).value)
+    out, resume = p("out", "").value, bool(p("resume", False).value)
+    discover = bool(p("discover", False).value)
+    try:
+        if not out:
+            raise RunError("parameter out (the run directory) is required")
+        cfg = load_config(preset)
+        validate_mode(mode)
+        summary = run_with_workers(node, cfg, mode, seed, workers, out, resume, discover,
+                                   node.get_logger().info)
+        node.get_logger().info(f"done: {json.dumps(summary)}")
+    except (RunError, WorkerError, ConfigError, ValueError, FileNotFoundError) as exc:
+        node.get_logger().error(str(exc))
+        raise SystemExit(2) from None
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()

@@ -1,0 +1,186 @@
+"""Assessing one robot: the batches of trials it needs and what their scores mean.
+
+A robot's assessment is a small state machine (a generator, ``RobotTask``) that yields batches
+of trials -- one body, several brains, every target -- and receives their scores: one batch in
+Evolution Only (the inherited brain), 1 + iterations batches with RevDEknn learning
+(``learning_batches``). It returns a RobotResult. The Scheduler (run/scheduler.py) drives many
+such tasks at once; nothing here runs a simulation, imports pybullet or rclpy.
+
+A trial is identified by its key (robot, phase, iteration, candidate, target index): the
+inherited brain is candidate 0 of iteration 0, phase "inherited"; every other brain is
+"learning". ``trial_key`` is the one definition, used by the scheduler's cache, the recorder
+and the bag reader.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Generator, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tol_controller.body import Body
+from tol_controller.brain import Brain
+from tol_evolution.run.fitness import FitnessParams, score_path, target_point
+from tol_sim.outcome import STATUS_INVALID, STATUS_OK, TrialOutcome
+
+PHASE_INHERITED, PHASE_LEARNING = "inherited", "learning"
+
+TrialKey = tuple[int, str, int, int, int]
+
+
+def trial_key(robot_id: int, iteration: int, candidate: int, target_index: int) -> TrialKey:
+    """The key of a trial: (robot, phase, iteration, candidate, target index)."""
+    phase = PHASE_INHERITED if (iteration == 0 and candidate == 0) else PHASE_LEARNING
+    return (int(robot_id), phase, int(iteration), int(candidate), int(target_index))
+
+
+@dataclass
+class Batch:
+    """Trials of several brains on one body toward every target (one RunTrials request)."""
+
+    robot_id: int
+    generation: int
+    iteration: int
+    body: Body
+    brains: list[Brain]
+    targets: list[tuple[float, float]]
+    directions: list[float]          # radians, one per target
+    duration: float
+    first_brain: int = 0             # a part of a batch: index of its first brain
+
+    @property
+    def label(self) -> str:
+        part = (f"/brains-{self.first_brain}-{self.first_brain + len(self.brains) - 1}"
+                if self.first_brain or len(self.brains) > 1 else "")
+        return f"robot-{self.robot_id}/iter-{self.iteration}{part}"
+
+    @property
+    def size(self) -> int:
+        return len(self.brains) * len(self.targets)
+
+    def keys(self) -> list[TrialKey]:
+        """The trial keys of this batch, brain-major (the order RunTrials answers in)."""
+        return [trial_key(self.robot_id, self.iteration, self.first_brain + b, t)
+                for b in range(len(self.brains)) for t in range(len(self.targets))]
+
+
+@dataclass
+class TrialScore:
+    """One recorded trial: the key, the brain, the outcome and its equation-8 terms."""
+
+    robot_id: int
+    generation: int
+    phase: str
+    iteration: int
+    candidate: int
+    target_index: int
+    direction: float
+    weights: np.ndarray
+    outcome: TrialOutcome
+    beta: float = 0.0
+    alpha: float = 0.0
+    theta: float = 0.0
+    gamma: float = 0.0
+    fitness: float = 0.0
+
+    @property
+    def key(self) -> TrialKey:
+        return (self.robot_id, self.phase, self.iteration, self.candidate, self.target_index)
+
+
+def score_batch(batch: Batch, outcomes: list[TrialOutcome],
+                params: FitnessParams) -> list[TrialScore]:
+    """Equation 8 for every trial of a batch (brain-major, as RunTrials returns them)."""
+    if len(outcomes) != batch.size:
+        raise ValueError(f"{batch.label}: {len(outcomes)} outcomes for {batch.size} trials")
+    scores = []
+    for k, out in enumerate(outcomes):
+        b, t = divmod(k, len(batch.targets))
+        _, phase, _, _, _ = trial_key(batch.robot_id, batch.iteration, b, t)
+        s = TrialScore(batch.robot_id, batch.generation, phase, batch.iteration, b, t,
+                       batch.directions[t], batch.brains[b].weights, out)
+        if out.status == STATUS_OK and len(out.path) >= 2:
+            ts = score_path(out.path[:, 1:3], batch.directions[t], params)
+            s.beta, s.alpha, s.theta, s.gamma, s.fitness = (ts.beta, ts.alpha, ts.theta,
+                                                            ts.gamma, ts.fitness)
+        scores.append(s)
+    return scores
+
+
+def brain_fitness(scores: list[TrialScore], n_brains: int, n_targets: int) -> np.ndarray:
+    """The robot-level fitness of each brain: the mean over the targets (the paper)."""
+    f = np.array([s.fitness for s in scores]).reshape(n_brains, n_targets)
+    return f.mean(axis=1)
+
+
+@dataclass
+class RobotResult:
+    inherited_fitness: float
+    learned_fitness: float
+    inherited_weights: np.ndarray
+    best_weights: np.ndarray
+    assessments: int
+    trials: int
+    failure: str = ""
+
+    @property
+    def learning_delta(self) -> float:
+        return self.learned_fitness - self.inherited_fitness
+
+
+RobotTask = Generator[Batch, list[TrialScore], RobotResult]
+
+def learning_batches(robot_id: int, generation: int, body: Body, weights0: np.ndarray,
+                     learn: bool, optimizer_factory: Callable[[np.ndarray], Any],
+                     targets: list[tuple[float, float]], directions: list[float],
+                     duration: float) -> RobotTask:
+    """The assessment of one robot: its inherited brain alone (Evolution Only) or RevDEknn
+    starting from it (Evolution + Learning). Yields batches, receives their scores."""
+    n_t = len(targets)
+
+    def batch(iteration: int, weights: Iterable[np.ndarray]) -> Batch:
+        return Batch(robot_id, generation, iteration, body,
+                     [Brain.from_weights(body, w) for w in weights], targets, directions,
+                     duration)
+
+    if not learn:
+        scores = yield batch(0, [weights0])
+        f = float(brain_fitness(scores, 1, n_t)[0])
+        return RobotResult(f, f, weights0, weights0, 1, n_t, _failure(scores))
+    opt = optimizer_factory(weights0)
+    iteration = 0
+    assessments = 0
+    while not opt.done:
+        xs = opt.ask()
+        scores = yield batch(iteration, list(xs))
+        assessments += len(xs)
+        failure = _failure(scores)
+        if failure and iteration == 0:
+            # A body that cannot be simulated learns nothing: fitness 0, reason recorded.
+            return RobotResult(0.0, 0.0, weights0, weights0, assessments, assessments * n_t,
+                               failure)
+        opt.tell(brain_fitness(scores, len(xs), n_t))
+        iteration += 1
+    return RobotResult(float(opt.inherited_f), float(opt.best_f), weights0,
+                       np.asarray(opt.best_x, dtype=float), assessments, assessments * n_t)
+
+
+def _failure(scores: list[TrialScore]) -> str:
+    """The reason when no trial of a batch could run (an invalid body), else ''."""
+    if scores and all(s.outcome.status == STATUS_INVALID for s in scores):
+        return scores[0].outcome.error or "the body could not be simulated"
+    return ""
+
+
+def directions_and_targets(directions_deg: list[float],
+                           distance: float) -> tuple[list[float], list[tuple[float, float]]]:
+    rad = [math.radians(d) for d in directions_deg]
+    return rad, [target_point(d, distance) for d in rad]
+
+
+def rng_for(seed: int, *keys: int) -> np.random.Generator:
+    """An independent generator for (seed, keys...): same keys, same stream, any order."""
+    return np.random.default_rng([seed, *keys])

@@ -1,0 +1,174 @@
+"""RosWorkers, the ROS backend, against fake service clients: answers, refusals, broken
+answers, a worker that hangs and one that dies. The worker processes are real (``sleep``), so
+death and the kill of a hung worker are real; the service calls are not, so every path runs in
+milliseconds and without DDS. The real thing over DDS: tests/integration/test_experiment.py."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from tol_msgs.msg import PathSample, TrialResult
+from tol_msgs.srv import RunTrials
+
+from tol_controller.body import parse_body
+from tol_controller.brain import Brain
+from tol_evolution.ros.workers import RosWorkers, WorkerError, _Worker
+from tol_evolution.run.assessment import Batch
+from tol_sim.outcome import STATUS_INVALID, STATUS_OK
+
+BODY = parse_body({"type": "core", "children": {"left": {"type": "hinge"}}}, name="one-hinge")
+
+
+class FakeFuture:
+    def __init__(self, request):
+        self.request, self._result, self.cancelled = request, None, False
+
+    def done(self) -> bool:
+        return self._result is not None
+
+    def result(self):
+        return self._result
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+
+class FakeClient:
+    def __init__(self, name: str):
+        self.name, self.futures = name, []
+
+    def service_is_ready(self) -> bool:
+        return True
+
+    def call_async(self, request) -> FakeFuture:
+        self.futures.append(FakeFuture(request))
+        return self.futures[-1]
+
+
+class FakeNode:
+    def __init__(self):
+        self.clients, self.destroyed, self.warnings = [], [], []
+
+    def create_client(self, _type, name):
+        self.clients.append(FakeClient(name))
+        return self.clients[-1]
+
+    def destroy_client(self, client) -> None:
+        self.destroyed.append(client.name)
+
+    def get_logger(self):
+        node = self
+
+        class Log:
+            def warning(self, text):
+                node.warnings.append(text)
+
+        return Log()
+
+
+class SleepWorkers(RosWorkers):
+    """Workers whose process is `sleep` instead of sim_node."""
+
+    def _start(self, w: _Worker) -> None:
+        w.process = subprocess.Popen(["sleep", "60"], start_new_session=True)
+        w.ready = False
+
+
+def batch(n_brains: int = 1) -> Batch:
+    brains = [Brain.from_weights(BODY, np.full(Brain.size_for(BODY), 0.1 * k))
+              for k in range(n_brains)]
+    return Batch(3, 0, 0, BODY, brains, [(10.0, 0.0), (-5.0, 8.66)], [0.0, 2.09], 1.0)
+
+
+def answer(request: RunTrials.Request, n: int | None = None) -> RunTrials.Response:
+    req = request.request
+    results = [TrialResult(id=req.id, brain_index=b, target=t, status=TrialResult.STATUS_OK,
+                           sample_period=0.2, worker="/w", path=[
+                               PathSample(t=0.0, x=0.0, y=0.0, heading=0.0),
+                               PathSample(t=0.2, x=0.1, y=0.0, heading=0.0)])
+               for b in range(len(req.brains)) for t in req.targets]
+    return RunTrials.Response(ok=True, results=results[:n] if n is not None else results)
+
+
+def poll_until(pool: RosWorkers, count: int, timeout: float = 5.0) -> list:
+    done, end = [], time.monotonic() + timeout
+    while len(done) < count and time.monotonic() < end:
+        done += pool.poll(0.01)
+    return done
+
+
+@pytest.fixture
+def pool():
+    workers = SleepWorkers(FakeNode(), min_timeout=0.3, spin=lambda node, t: time.sleep(t))
+    workers.spawn(2, [], prefix="/w")
+    workers.wait_ready(timeout=1.0)
+    yield workers
+    workers.close()
+
+
+def test_an_answer_becomes_the_outcomes_in_request_order(pool):
+    b = batch(2)
+    pool.submit(7, b)
+    fut = pool.workers[0].client.futures[0]
+    assert [p.x for p in fut.request.request.targets] == [10.0, -5.0]
+    fut._result = answer(fut.request)
+    [(ticket, outs, worker)] = poll_until(pool, 1)
+    assert (ticket, worker) == (7, "/w_0")
+    assert len(outs) == 4 and all(o.status == STATUS_OK for o in outs)
+    assert outs[1].target == (-5.0, 8.66) and outs[0].path.shape == (2, 4)
+
+
+def test_a_refused_request_gives_invalid_trials_carrying_the_reason(pool):
+    pool.submit(1, batch())
+    fut = pool.workers[0].client.futures[0]
+    fut._result = RunTrials.Response(ok=False, error="body: modules[1] is not a module")
+    [(_, outs, _)] = poll_until(pool, 1)
+    assert [o.status for o in outs] == [STATUS_INVALID] * 2
+    assert all("modules[1]" in o.error for o in outs)
+
+
+def test_a_broken_answer_is_a_failure_for_the_scheduler_to_retry(pool):
+    pool.submit(1, batch())
+    fut = pool.workers[0].client.futures[0]
+    fut._result = answer(fut.request, n=1)          # 1 result for 2 trials
+    [(_, error, worker)] = poll_until(pool, 1)
+    assert isinstance(error, WorkerError) and "1 results for 2 trials" in str(error)
+    assert worker == "/w_0"
+
+
+def test_requests_go_to_the_least_busy_worker_up_to_the_depth(pool):
+    for ticket in range(4):
+        pool.submit(ticket, batch())
+    assert [len(w.calls) for w in pool.workers] == [2, 2]
+    assert pool.free() == 0
+
+
+def test_a_hung_worker_times_out_is_killed_and_started_again_under_a_new_name(pool):
+    pool.submit(1, batch())
+    hung = pool.workers[0]
+    old_process = hung.process
+    [(ticket, error, worker)] = poll_until(pool, 1)
+    assert ticket == 1 and worker == "/w_0"
+    assert isinstance(error, WorkerError) and "timed out" in str(error)
+    assert old_process.poll() is not None                     # killed
+    assert hung.name == "/w_0_r1" and hung.process.poll() is None
+    assert hung.client.name == "/w_0_r1/run_trials"
+    assert "/w_0/run_trials" in pool.node.destroyed
+    assert hung.client.futures == [] and hung.calls == {}
+
+
+def test_a_dead_worker_fails_its_requests_at_once_and_is_restarted(pool):
+    pool.submit(1, batch())
+    pool.submit(2, batch())
+    victim = pool.workers[0] if pool.workers[0].calls else pool.workers[1]
+    tickets = set(victim.calls)
+    victim.process.kill()
+    victim.process.wait()
+    done = poll_until(pool, len(tickets), timeout=0.2)        # well before any deadline
+    assert {t for t, _, _ in done} == tickets
+    assert all(isinstance(e, WorkerError) and "died" in str(e) for _, e, _ in done)
+    assert victim.name.endswith("_r1") and victim.process.poll() is None
+    assert any("is gone" in w for w in pool.node.warnings)
