@@ -11,12 +11,12 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from tol_evolution.genome.cppn import (
+from tol_evolution.genome.cppn import Genome
+from tol_evolution.genome.genes import (
     ACTIVATIONS,
     HIDDEN_ID_BASE,
     LINEAR_LIMIT,
     ConnectionGene,
-    Genome,
     GenomeError,
     NeatParams,
     NodeGene,

@@ -310,9 +310,9 @@ def test_bad_tells_are_refused_naming_the_id():
     ea.ask()
     with pytest.raises(ValueError, match="candidate 3 is missing"):
         ea.tell({0: 1.0, 1: 1.0, 2: 1.0})
-    with pytest.raises(ValueError, match="candidate 2 must be a finite number, got nan"):
+    with pytest.raises(ValueError, match="candidate 2: must be a finite number, got nan"):
         ea.tell({0: 1.0, 1: 1.0, 2: float("nan"), 3: 1.0})
-    with pytest.raises(ValueError, match="candidate 1 must be a finite number"):
+    with pytest.raises(ValueError, match="candidate 1: must be a finite number, got 'fast'"):
         ea.tell({0: 1.0, 1: "fast", 2: 1.0, 3: 1.0})
     with pytest.raises(ValueError, match="id 9"):
         ea.tell({0: 1.0, 1: 1.0, 2: 1.0, 3: 1.0, 9: 1.0})

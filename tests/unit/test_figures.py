@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from tol_analysis.figures import TRAITS, Figure, make_figures
-from tol_analysis.runs import MODES, group_by_mode, load_runs
+from tol_analysis.runs import group_by_mode, load_runs
 from tol_evolution.bag.reader import read_run
-from tol_evolution.run.config import load_config
+from tol_evolution.run.config import MODES, load_config
 from tol_evolution.run.evolution import EvolutionRun
 from tol_evolution.run.scheduler import InProcessBackend
 from tol_sim.trial import TrialRunner

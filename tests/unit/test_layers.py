@@ -18,22 +18,22 @@ NO_ROS_NO_PHYSICS = (
     "tol_controller.body", "tol_controller.brain", "tol_controller.cpg",
     "tol_controller.steering", "tol_controller.controller",
     "tol_sim.outcome",
-    "tol_evolution.genome.cppn", "tol_evolution.genome.decode",
+    "tol_evolution.genome.genes", "tol_evolution.genome.cppn", "tol_evolution.genome.decode",
     "tol_evolution.optim.ea", "tol_evolution.optim.revde",
     "tol_evolution.run.config", "tol_evolution.run.fitness", "tol_evolution.run.descriptors",
     "tol_evolution.run.assessment", "tol_evolution.run.scheduler",
     "tol_evolution.run.evolution",
     "tol_evolution.bag.records", "tol_evolution.bag.recorder", "tol_evolution.bag.reader",
     "tol_evolution.cli.experiment", "tol_evolution.cli.describe",
-    "tol_analysis.runs", "tol_analysis.stats", "tol_analysis.figures", "tol_analysis.report",
-    "tol_analysis.analyze",
+    "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",
+    "tol_analysis.figures", "tol_analysis.report", "tol_analysis.analyze",
 )
 # Read bags without the generated message package (the schema is in the bag).
 NO_MESSAGE_PACKAGE = (
     "tol_sim.outcome", "tol_evolution.run.evolution",
     "tol_evolution.bag.records", "tol_evolution.bag.reader",
-    "tol_analysis.runs", "tol_analysis.stats", "tol_analysis.figures", "tol_analysis.report",
-    "tol_analysis.analyze",
+    "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",
+    "tol_analysis.figures", "tol_analysis.report", "tol_analysis.analyze",
 )
 FORBIDDEN = ("rclpy", "pybullet")
 

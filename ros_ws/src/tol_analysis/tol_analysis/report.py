@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from tol_analysis.runs import DESCRIPTORS, MODE_LABELS, MODES, RunData
-from tol_analysis.stats import EL, EO, fmt, jsonable, ordered_modes
-from tol_analysis.stats import SHORT_LABELS as SHORT
+from tol_analysis.runs import DESCRIPTORS, MODE_LABELS, RunData
+from tol_analysis.stat_tools import EL, EO, fmt, jsonable, ordered_modes
+from tol_analysis.stat_tools import SHORT_LABELS as SHORT
+from tol_evolution.run.config import MODES
 
 TITLE = "The Effects of Learning in Morphologically Evolving Robot Systems: reproduction report"
 REPORT_MD, REPORT_JSON = "report.md", "report.json"

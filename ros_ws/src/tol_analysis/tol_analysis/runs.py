@@ -25,9 +25,9 @@ from tol_controller.body import Body
 from tol_evolution.bag.reader import read_run
 from tol_evolution.bag.recorder import BagError, bag_files
 from tol_evolution.bag.records import body_from_record, body_record_of
+from tol_evolution.run.fitness import displacement_velocity
 from tol_sim.outcome import path_array
 
-MODES = ("evolution_only", "evolution_learning")
 MODE_LABELS = {"evolution_only": "Evolution Only", "evolution_learning": "Evolution + Learning"}
 DESCRIPTORS = ("size", "bricks", "hinges", "proportion", "limbs", "symmetry", "branching")
 
@@ -63,7 +63,7 @@ class Robot:
     @property
     def velocity(self) -> float:
         """Mean displacement velocity (|end - start| / time, m/s) of its best brain's trials."""
-        v = [math.hypot(*(p[-1, 1:3] - p[0, 1:3])) / p[-1, 0] for _, p in self.best_trials
+        v = [displacement_velocity(p[:, 1:3], p[-1, 0]) for _, p in self.best_trials
              if len(p) >= 2 and p[-1, 0] > 0]
         return float(np.mean(v)) if v else float("nan")
 

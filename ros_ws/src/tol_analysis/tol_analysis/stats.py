@@ -22,165 +22,36 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from scipy import stats as sps
 
-from tol_analysis.runs import DESCRIPTORS, MODE_LABELS, MODES, RunData
-from tol_evolution.run.fitness import FitnessParams, score_path
-
-EO, EL = MODES
-SHORT_LABELS = {EO: "EO", EL: "E+L"}
-ALPHA = 0.05
-LEVELS = (0.25, 0.5, 0.75, 1.0)
-HEADLINE_LEVEL = 0.5
-FEW = 5     # fewer values than this on a side: a Mann-Whitney test has little power
-EFFECT_SIZE = ("rank-biserial r = 1 - 2U/(n1 n2), U of Evolution Only "
-               "(r > 0: Evolution + Learning larger; equals Cliff's delta)")
-TEST = "Mann-Whitney U, two-sided"
-QUESTIONS = {
-    "rq1": "How much 'savings' (in terms of evolutionary trials) can we achieve by adding "
-           "infant learning as defined by the Triangle of Life architecture?",
-    "rq2": "Will the addition of learning lead to different evolved morphologies?",
-    "rq3": "How does the morphological intelligence (measured by the learning delta) evolve "
-           "over consecutive generations?",
-}
-
-
-def fmt(x: Any) -> str:
-    """A number for people: integers as such, other floats to 4 significant digits."""
-    if x is None:
-        return "n/a"
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    if isinstance(x, int | np.integer):
-        return str(int(x))
-    if isinstance(x, float | np.floating):
-        x = float(x)
-        if not math.isfinite(x):
-            return "n/a"
-        if x.is_integer() and abs(x) < 1e15:
-            return str(int(x))
-        if 1e-4 <= abs(x) < 1e6:
-            return np.format_float_positional(x, precision=4, unique=False, fractional=False,
-                                              trim="-")
-        return f"{x:.4g}"
-    return str(x)
-
-
-def jsonable(x: Any) -> Any:
-    """x with numpy scalars/arrays as Python values, non-finite floats as None, str keys."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple | np.ndarray):
-        return [jsonable(v) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
-    if isinstance(x, bool | np.bool_):
-        return bool(x)
-    if isinstance(x, int | np.integer):
-        return int(x)
-    if isinstance(x, float | np.floating):
-        return float(x) if math.isfinite(x) else None
-    if x is None or isinstance(x, str):
-        return x
-    return str(x)
-
-
-def holm(pvalues: dict[str, float | None]) -> dict[str, float | None]:
-    """Holm's step-down adjusted p-values (S. Holm, "A simple sequentially rejective multiple
-    test procedure", Scand. J. Statist. 6:65-70, 1979): the i-th smallest of m p-values times
-    (m - i + 1), made non-decreasing and capped at 1; None stays None (not counted in m)."""
-    ranked = sorted((p, k) for k, p in pvalues.items() if p is not None)
-    out: dict[str, float | None] = dict.fromkeys(pvalues)
-    running = 0.0
-    for i, (p, k) in enumerate(ranked):
-        running = max(running, min(1.0, (len(ranked) - i) * p))
-        out[k] = running
-    return out
-
-
-def _finite(values: Sequence[float]) -> list[float]:
-    return [float(v) for v in values if v is not None and math.isfinite(v)]
-
-
-def _median(v: list[float]) -> float | None:
-    return float(np.median(v)) if v else None
-
-
-def _mean(v: list[float]) -> float | None:
-    return float(np.mean(v)) if v else None
-
-
-def n_text(n1: int, n2: int) -> str:
-    """'n = 3 per method' or 'n = 2 and 3' (Evolution Only first)."""
-    return f"n = {n1} per method" if n1 == n2 else f"n = {n1} and {n2}"
-
-
-def few_note(n1: int, n2: int) -> str:
-    """The small-sample caveat of a comparison: 'n = 1 per method: no test', 'n = 3 per
-    method: little power', or '' when both sides have at least FEW values."""
-    if min(n1, n2) < 2:
-        return f"{n_text(n1, n2)}: no test"
-    return f"{n_text(n1, n2)}: little power" if min(n1, n2) < FEW else ""
-
-
-def compare(eo: Sequence[float], el: Sequence[float], keep_values: bool = True) -> dict:
-    """Mann-Whitney U (two-sided) of Evolution Only vs Evolution + Learning with effect size."""
-    x, y = _finite(eo), _finite(el)
-    n1, n2 = len(x), len(y)
-    out: dict[str, Any] = {
-        "test": TEST, "statistic": None, "p_value": None, "effect_size": None,
-        "effect_size_name": "rank-biserial r", "n": {EO: n1, EL: n2},
-        "median": {EO: _median(x), EL: _median(y)}, "mean": {EO: _mean(x), EL: _mean(y)},
-        "testable": False, "caveat": few_note(n1, n2)}
-    if keep_values:
-        out["values"] = {EO: x, EL: y}
-    if not (n1 and n2):
-        out["caveat"] = "needs values of both methods"
-        return out
-    res = sps.mannwhitneyu(x, y, alternative="two-sided")
-    out["statistic"] = float(res.statistic)
-    out["effect_size"] = 1.0 - 2.0 * float(res.statistic) / (n1 * n2)
-    if min(n1, n2) >= 2 and math.isfinite(res.pvalue):
-        out["p_value"], out["testable"] = float(res.pvalue), True
-    return out
-
-
-def _direction(c: dict) -> str:
-    r = c["effect_size"]
-    if r is None or r == 0:
-        return "equal in rank"
-    return f"Evolution + Learning {'higher' if r > 0 else 'lower'}"
-
-
-def compare_verdict(subject: str, c: dict) -> str:
-    """One sentence: which method is higher, medians, p and r, and the small-n caveat."""
-    if c["effect_size"] is None:
-        return f"{subject}: no comparison ({c['caveat']})."
-    med = f"median {fmt(c['median'][EL])} vs {fmt(c['median'][EO])} for Evolution Only"
-    if c["testable"]:
-        sig = c["p_value"] < ALPHA
-        head = _direction(c) if sig else "no significant difference"
-        text = f"{subject}: {head}, {med} (p = {fmt(c['p_value'])}, r = {fmt(c['effect_size'])})"
-    else:
-        text = f"{subject}: {_direction(c)}, {med} (r = {fmt(c['effect_size'])})"
-    return text + (f"; {c['caveat']}." if c["caveat"] else ".")
-
-
-def _used(runs: list[RunData]) -> list[RunData]:
-    return [r for r in runs if r.generations]
-
-
-def _needs_both(groups: dict[str, list[RunData]], what: str) -> str | None:
-    missing = [MODE_LABELS[m] for m in MODES if not _used(groups.get(m, []))]
-    if not missing:
-        return None
-    have = [MODE_LABELS[m] for m in MODES if _used(groups.get(m, []))]
-    found = f"only {have[0]} runs were found" if have else "no runs of either were found"
-    return (f"{what} needs both methods (Evolution Only and Evolution + Learning); "
-            f"{found}.")
-
+from tol_analysis.claims import best_robots, paper_claims
+from tol_analysis.runs import DESCRIPTORS, MODE_LABELS, RunData
+from tol_analysis.stat_tools import (
+    ALPHA,
+    EFFECT_SIZE,
+    EL,
+    EO,
+    FEW,
+    HEADLINE_LEVEL,
+    LEVELS,
+    QUESTIONS,
+    TEST,
+    compare,
+    compare_verdict,
+    finite_values,
+    fmt,
+    holm,
+    jsonable,
+    mean_or_none,
+    n_text,
+    needs_both,
+    ordered_modes,
+    used_runs,
+)
+from tol_evolution.run.config import MODES
 
 # --- data ------------------------------------------------------------------------------------
 
@@ -233,12 +104,6 @@ def data_summary(groups: dict[str, list[RunData]]) -> dict:
     return {"methods": methods, "incomplete": incomplete, "verdict": verdict}
 
 
-def ordered_modes(groups: dict[str, list[RunData]]) -> list[str]:
-    """The modes present: Evolution Only, Evolution + Learning, then any other, sorted."""
-    return [m for m in MODES if groups.get(m)] + sorted(
-        m for m in groups if m not in MODES and groups[m])
-
-
 # --- RQ1 -------------------------------------------------------------------------------------
 
 def _first_reach(r: RunData, level: float) -> dict:
@@ -257,7 +122,7 @@ def _reach_summary(runs: list[RunData], level: float) -> dict:
     evals = [p["evaluations"] for p in per_run if p["reached"]]
     return {"per_run": per_run, "n": len(per_run), "reached": len(built),
             "not_reached": len(per_run) - len(built),
-            "mean_robots_built": _mean(built), "mean_evaluations": _mean(evals)}
+            "mean_robots_built": mean_or_none(built), "mean_evaluations": mean_or_none(evals)}
 
 
 def _times(ratio: float) -> str:
@@ -379,7 +244,7 @@ def rq1_equal_evaluations(eo: list[RunData], el: list[RunData]) -> dict:
                                   "robots_within_budget": n, "source": source})
     c = compare([p["max_fitness"] for p in per_run[EO] if p["max_fitness"] is not None],
                 [p["max_fitness"] for p in per_run[EL] if p["max_fitness"] is not None])
-    robots = {m: _mean([p["robots_within_budget"] for p in per_run[m]]) for m in (EO, EL)}
+    robots = {m: mean_or_none([p["robots_within_budget"] for p in per_run[m]]) for m in (EO, EL)}
     c["verdict"] = compare_verdict(f"Max fitness at {fmt(budget)} evaluations", c)
     return {"evaluations": budget, "per_run": per_run, "robots_within_budget": robots,
             "method": "per run, the best fitness of the robots whose evaluations, cumulated "
@@ -392,10 +257,10 @@ def rq1_equal_evaluations(eo: list[RunData], el: list[RunData]) -> dict:
 
 def rq1(groups: dict[str, list[RunData]]) -> dict:
     out: dict[str, Any] = {"question": QUESTIONS["rq1"]}
-    missing = _needs_both(groups, "RQ1")
+    missing = needs_both(groups, "RQ1")
     if missing:
         return {**out, "available": False, "verdict": missing}
-    eo, el = _used(groups[EO]), _used(groups[EL])
+    eo, el = used_runs(groups[EO]), used_runs(groups[EL])
     out.update(available=True, levels=rq1_levels(eo, el),
                equal_robots=rq1_equal_robots(eo, el),
                equal_evaluations=rq1_equal_evaluations(eo, el))
@@ -439,19 +304,19 @@ def _descriptors_verdict(tests: dict, what: str) -> str:
 
 def rq2(groups: dict[str, list[RunData]]) -> dict:
     out: dict[str, Any] = {"question": QUESTIONS["rq2"]}
-    missing = _needs_both(groups, "RQ2")
+    missing = needs_both(groups, "RQ2")
     if missing:
         return {**out, "available": False, "verdict": missing}
     pooled: dict[str, dict[str, list[float]]] = {}
     means: dict[str, dict[str, list[float]]] = {}
     n_runs = {}
     for mode in (EO, EL):
-        runs = _used(groups[mode])
+        runs = used_runs(groups[mode])
         n_runs[mode] = len(runs)
         pops = [r.final_population() for r in runs]
         pooled[mode], means[mode] = {}, {}
         for d in DESCRIPTORS:
-            per_pop = [_finite([rb.descriptors.get(d, math.nan) for rb in p]) for p in pops]
+            per_pop = [finite_values([rb.descriptors.get(d, math.nan) for rb in p]) for p in pops]
             pooled[mode][d] = [v for values in per_pop for v in values]
             means[mode][d] = [float(np.mean(values)) for values in per_pop if values]
     p_tests = _descriptor_tests(pooled[EO], pooled[EL], keep_values=False)
@@ -477,7 +342,7 @@ def rq2(groups: dict[str, list[RunData]]) -> dict:
 
 def rq3(groups: dict[str, list[RunData]]) -> dict:
     out: dict[str, Any] = {"question": QUESTIONS["rq3"]}
-    runs = _used(groups.get(EL, []))
+    runs = used_runs(groups.get(EL, []))
     if not runs:
         return {**out, "available": False,
                 "verdict": "No learning runs (Evolution + Learning): the learning delta "
@@ -492,7 +357,8 @@ def rq3(groups: dict[str, list[RunData]]) -> dict:
     xs, ys = xs[keep], ys[keep]
     first = int(min(g[0] for _, g, _ in series))
     last = int(min(g[-1] for _, g, _ in series))
-    at = {k: _mean(_finite([float(d[g == k][0]) for _, g, d in series if np.any(g == k)]))
+    at = {k: mean_or_none(finite_values([float(d[g == k][0]) for _, g, d in series
+                                         if np.any(g == k)]))
           for k in (first, last)}
     per_run = []
     for seed, g, d in series:
@@ -561,154 +427,6 @@ def _rq3_verdict(s: dict) -> str:
         word = "grows" if fit["slope"] > 0 else "shrinks"
         return f"The learning delta {word} ({stats_text}); {change}.{caveat}"
     return f"No significant trend ({stats_text}); {change}.{caveat}"
-
-
-# --- the best robots and the paper's claims ------------------------------------------------
-
-# RQ2 in the paper (figure "6 traits", fitness landscapes): with learning, more branching,
-# relatively more limbs, more symmetry and more bricks than Evolution Only.
-PAPER_RQ2 = {"branching": +1, "limbs": +1, "symmetry": +1, "bricks": +1}
-
-
-def _fitness_params(r: RunData) -> FitnessParams:
-    return FitnessParams(**r.config.get("fitness", {}))
-
-
-def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
-    """Per run, its best robot (fittest of the last generation): fitness, speed (cm/s) and its
-    progress beta toward each target. It steers when beta > 0 toward every target."""
-    out = []
-    for mode in ordered_modes(groups):
-        for r in _used(groups[mode]):
-            best = r.best(1)
-            if not best:
-                continue
-            rb, params = best[0], _fitness_params(r)
-            betas, disp, speeds = [], [], []
-            for direction, path in rb.best_trials:
-                if len(path) < 2 or not path[-1, 0] > 0:
-                    continue
-                score = score_path(path[:, 1:3], direction, params)
-                betas.append(score.beta)
-                disp.append(score.gamma)
-                speeds.append(100.0 * score.gamma / path[-1, 0])
-            out.append({"mode": mode, "seed": r.seed, "robot": rb.id, "fitness": rb.fitness,
-                        "directions_deg": [math.degrees(d) for d, _ in rb.best_trials],
-                        "beta": betas, "displacement": _mean(disp), "speed_cm_s": _mean(speeds),
-                        "steers": bool(betas) and all(b > 0 for b in betas)})
-    return out
-
-
-def _scale(groups: dict[str, list[RunData]]) -> str:
-    runs = [r for m in ordered_modes(groups) for r in _used(groups[m])]
-    if not runs:
-        return "no runs"
-    c = runs[0].config
-    ev, le, tr = c.get("evolution", {}), c.get("learning", {}), c.get("trial", {})
-    brains = le.get("population", 0) * (1 + le.get("iterations", 0))
-    counts = ", ".join(f"{len(_used(groups[m]))} {SHORT_LABELS[m]}" for m in ordered_modes(groups))
-    return (f"{counts} runs; mu = {ev.get('population')}, lambda = {ev.get('offspring')}, "
-            f"{ev.get('generations')} generations, {brains} brains learned per robot, "
-            f"{fmt(tr.get('duration'))} s trials (paper: 10 + 10 runs; mu = 100, lambda = 50, "
-            f"30 generations, 110 brains, 50 s)")
-
-
-def _holds(value: bool | None) -> str:
-    return "n/a" if value is None else ("yes" if value else "no")
-
-
-def _mean_curve(runs: list[RunData], key: str) -> tuple[np.ndarray, np.ndarray]:
-    """Across-run mean of a generation_table column over the generations every run has."""
-    tables = [r.generation_table() for r in runs]
-    last = min(int(t["generation"][-1]) for t in tables)
-    gens = np.arange(int(tables[0]["generation"][0]), last + 1)
-    values = [np.array([t[key][t["generation"] == g][0] for g in gens]) for t in tables]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # a generation without any speed
-        return gens, np.nanmean(np.vstack(values), axis=0)
-
-
-def paper_claims(groups: dict[str, list[RunData]], stats: dict) -> dict:
-    """The paper's claims next to what these runs show: one row per claim (claim, paper,
-    this run, holds = yes / no / partly / n/a) and the scale of the runs. ``stats`` holds
-    rq1..rq3 and best_robots (research_questions)."""
-    rows: list[dict] = []
-    eo, el = _used(groups.get(EO, [])), _used(groups.get(EL, []))
-    both = bool(eo) and bool(el)
-
-    def row(claim: str, paper: str, this_run: str, holds: str) -> None:
-        rows.append({"claim": claim, "paper": paper, "this_run": this_run, "holds": holds})
-
-    if both:
-        first_el = _mean([r.generations[0].mean_fitness for r in el])
-        last_eo = _mean([r.generations[-1].mean_fitness for r in eo])
-        last_gen = min(r.generations[-1].generation for r in eo)
-        row("RQ1: E+L's mean fitness in its first generation is at least Evolution Only's "
-            "after all generations",
-            "yes (E+L generation 0 above EO generation 30)",
-            f"E+L generation 0: {fmt(first_el)}; EO generation {last_gen}: {fmt(last_eo)}",
-            _holds(first_el is not None and last_eo is not None and first_el >= last_eo))
-        ee = stats["rq1"]["equal_evaluations"]
-        best = {m: [p["max_fitness"] for p in ee["per_run"][m] if p["max_fitness"] is not None]
-                for m in (EO, EL)}
-        top = {m: max(v) if v else None for m, v in best.items()}
-        row("RQ1: at an equal budget of evaluations the best E+L robot beats the best EO robot",
-            "31.90 vs 1.92 at 30,000 evaluations",
-            f"{fmt(top[EL])} vs {fmt(top[EO])} at {fmt(ee['evaluations'])} evaluations",
-            _holds(None if None in top.values() else top[EL] > top[EO]))
-        g_eo, v_eo = _mean_curve(eo, "mean_velocity")
-        g_el, v_el = _mean_curve(el, "mean_velocity")
-        level = float(v_eo[-1])
-        reach_eo = next((int(g) for g, v in zip(g_eo, v_eo) if v >= level), None)
-        reach_el = next((int(g) for g, v in zip(g_el, v_el) if v >= level), None)
-        el_text = (f"E+L in generation {reach_el}" if reach_el is not None
-                   else "E+L never")
-        row("RQ1: E+L reaches Evolution Only's final speed in fewer generations",
-            "E+L in 8 generations, EO in 21",
-            f"EO's final mean speed {fmt(100 * level)} cm/s: EO reached it in generation "
-            f"{reach_eo}, {el_text}",
-            _holds(reach_el is not None and reach_eo is not None and reach_el < reach_eo))
-        tests = stats["rq2"]["pooled"]["descriptors"] if stats["rq2"].get("available") else {}
-        sig = {d: 1 if t["effect_size"] > 0 else -1 for d, t in tests.items()
-               if t.get("p_holm") is not None and t["p_holm"] < ALPHA}
-        agree = [d for d in sig if PAPER_RQ2.get(d) == sig[d]]
-        text = ("; ".join(f"{d} {'higher' if v > 0 else 'lower'} with learning"
-                          for d, v in sig.items()) or "no descriptor differs significantly")
-        if agree and len(agree) == len(sig) and set(agree) == set(PAPER_RQ2):
-            holds = "yes"    # every difference the paper reports, and no other
-        elif agree:
-            holds = "partly"
-        else:
-            holds = "no"     # nothing differs, or only in other ways than the paper's
-        row("RQ2: learning leads to different morphologies",
-            "E+L: more branching, limbs, symmetry and bricks",
-            f"{text} (pooled final populations, Holm p < {fmt(ALPHA)})", holds)
-    fit = stats["rq3"].get("linregress", {}) if stats["rq3"].get("available") else {}
-    if fit.get("slope") is not None:
-        grows = fit["p_value"] is not None and fit["p_value"] < ALPHA and fit["slope"] > 0
-        row("RQ3: the learning delta grows over the generations",
-            "steady growth over 30 generations",
-            f"slope {fmt(fit['slope'])} per generation, p = {fmt(fit['p_value'])}",
-            _holds(grows))
-    bests = stats["best_robots"]
-    if both:
-        stat = {}
-        for m in (EO, EL):
-            mine = [b for b in bests if b["mode"] == m and b["displacement"]]
-            disp = _mean([b["displacement"] for b in mine])
-            eff = _mean([float(np.mean(b["beta"])) / b["displacement"] for b in mine])
-            steer = sum(b["steers"] for b in mine)
-            stat[m] = (disp, eff, steer, len(mine))
-        (d_eo, e_eo, s_eo, n_eo), (d_el, e_el, s_el, n_el) = stat[EO], stat[EL]
-        ok = None if None in (d_eo, d_el, e_eo, e_el) else d_eo > d_el and e_el > e_eo
-        row("Trajectories: EO's best robots travel far but not toward the targets; E+L's best "
-            "travel less, efficiently toward them",
-            "yes (trajectory figure)",
-            f"mean displacement EO {fmt(d_eo)} m, E+L {fmt(d_el)} m; mean progress per metre "
-            f"travelled (beta / displacement) EO {fmt(e_eo)}, E+L {fmt(e_el)}; best robots with "
-            f"beta > 0 toward every target: EO {s_eo} of {n_eo}, E+L {s_el} of {n_el}",
-            _holds(ok))
-    return {"scale": _scale(groups), "rows": rows}
 
 
 # --- all -------------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -177,6 +178,62 @@ def _check_int(value: Any, path: str, what: str) -> int:
     return int(value)
 
 
+def _module_type(raw: Any, faces: tuple[str, ...], path: str, root: bool) -> str:
+    """The checked type of one raw module: a mapping with known keys, the core at the root
+    only."""
+    if not isinstance(raw, Mapping):
+        raise BodyError(path, f"a module must be a mapping, got {type(raw).__name__} {raw!r}")
+    allowed = _ROOT_KEYS if root else _MODULE_KEYS
+    unknown = sorted(set(map(str, raw.keys())) - allowed)
+    if unknown:
+        raise BodyError(_tree_path(faces, unknown[0]),
+                        f"unknown key {unknown[0]!r} (expected {', '.join(sorted(allowed))})")
+    mtype = raw.get("type")
+    if mtype is None:
+        raise BodyError(_tree_path(faces, "type"), "missing module type")
+    if mtype not in MODULE_TYPES:
+        raise BodyError(_tree_path(faces, "type"),
+                        f"unknown module type {mtype!r} (expected core, brick or hinge)")
+    if root and mtype != CORE:
+        raise BodyError(_tree_path(faces, "type"), f"the root must be the core, not {mtype!r}")
+    if not root and mtype == CORE:
+        raise BodyError(_tree_path(faces, "type"), "a body has exactly one core, at the root")
+    return mtype
+
+
+def _placement(raw: Mapping[str, Any], mtype: str, parent: Module | None, face: str,
+               faces: tuple[str, ...], parent_rot: np.ndarray
+               ) -> tuple[int, np.ndarray, tuple[int, int, int], int]:
+    """(rotation, orientation, cell, depth) of a module attached to ``face`` of ``parent``."""
+    where = _tree_path(faces, "rotation")
+    if mtype == CORE:
+        if "rotation" in raw and _check_int(raw["rotation"], where, "rotation") != 0:
+            raise BodyError(where, "the core cannot be rotated")
+        return 0, np.eye(3), (0, 0, 0), 0
+    rotation = _check_int(raw.get("rotation", 0), where, "rotation")
+    if rotation not in ROTATIONS:
+        raise BodyError(where, f"rotation must be one of 0, 90, 180, 270 degrees, got {rotation}")
+    return (rotation, child_orientation(parent_rot, face, rotation),
+            face_cell(parent.cell, parent_rot, face), parent.depth + 1)
+
+
+def _children(raw: Mapping[str, Any], mtype: str, faces: tuple[str, ...]) -> list[tuple[str, Any]]:
+    """(face, raw child) of a module, in the order of its type's faces."""
+    children = raw.get("children", {})
+    if children is None:
+        children = {}
+    if not isinstance(children, Mapping):
+        raise BodyError(_tree_path(faces, "children"),
+                        f"children must be a mapping of face to module, got "
+                        f"{type(children).__name__}")
+    for child_face in children:
+        if child_face not in FACES[mtype]:
+            raise BodyError(_tree_path(faces + (str(child_face),)),
+                            f"a {mtype} has no face {child_face!r} "
+                            f"(faces: {', '.join(FACES[mtype])})")
+    return [(f, children[f]) for f in FACES[mtype] if children.get(f) is not None]
+
+
 def parse_body(data: Any, name: str = "") -> Body:
     """Validate a description tree and build the Body. Raises BodyError naming the path."""
     if not isinstance(data, Mapping):
@@ -189,51 +246,17 @@ def parse_body(data: Any, name: str = "") -> Body:
     # Breadth-first: (raw mapping, parent index, face, faces from core, parent orientation,
     # ids of the ancestors' mappings -- a module that is its own ancestor is a cycle, which a
     # YAML alias can build; reusing one definition in two places is fine).
-    queue: list[tuple[Any, int, str, tuple[str, ...], np.ndarray, frozenset[int]]] = [
-        (data, -1, "", (), np.eye(3), frozenset())
-    ]
-    head = 0
-    while head < len(queue):
-        raw, parent, face, faces, parent_rot, ancestors = queue[head]
-        head += 1
+    queue: deque[tuple[Any, int, str, tuple[str, ...], np.ndarray, frozenset[int]]] = deque(
+        [(data, -1, "", (), np.eye(3), frozenset())])
+    while queue:
+        raw, parent, face, faces, parent_rot, ancestors = queue.popleft()
         path = _tree_path(faces)
-        if not isinstance(raw, Mapping):
-            raise BodyError(path, f"a module must be a mapping, got {type(raw).__name__} {raw!r}")
+        mtype = _module_type(raw, faces, path, root=parent < 0)
         if id(raw) in ancestors:
             raise BodyError(path, "cycle: this module contains itself")
         ancestors = ancestors | {id(raw)}
-        allowed = _ROOT_KEYS if parent < 0 else _MODULE_KEYS
-        unknown = sorted(set(map(str, raw.keys())) - allowed)
-        if unknown:
-            raise BodyError(_tree_path(faces, unknown[0]),
-                            f"unknown key {unknown[0]!r} (expected {', '.join(sorted(allowed))})")
-        mtype = raw.get("type")
-        if mtype is None:
-            raise BodyError(_tree_path(faces, "type"), "missing module type")
-        if mtype not in MODULE_TYPES:
-            raise BodyError(_tree_path(faces, "type"),
-                            f"unknown module type {mtype!r} (expected core, brick or hinge)")
-        if parent < 0 and mtype != CORE:
-            raise BodyError(_tree_path(faces, "type"), f"the root must be the core, not {mtype!r}")
-        if parent >= 0 and mtype == CORE:
-            raise BodyError(_tree_path(faces, "type"), "a body has exactly one core, at the root")
-        if mtype == CORE:
-            if "rotation" in raw and _check_int(raw["rotation"], _tree_path(faces, "rotation"),
-                                                "rotation") != 0:
-                raise BodyError(_tree_path(faces, "rotation"), "the core cannot be rotated")
-            rotation = 0
-            rot = np.eye(3)
-            cell = (0, 0, 0)
-            depth = 0
-        else:
-            rotation = _check_int(raw.get("rotation", 0), _tree_path(faces, "rotation"),
-                                  "rotation")
-            if rotation not in ROTATIONS:
-                raise BodyError(_tree_path(faces, "rotation"),
-                                f"rotation must be one of 0, 90, 180, 270 degrees, got {rotation}")
-            rot = child_orientation(parent_rot, face, rotation)
-            cell = face_cell(modules[parent].cell, parent_rot, face)
-            depth = modules[parent].depth + 1
+        rotation, rot, cell, depth = _placement(
+            raw, mtype, modules[parent] if parent >= 0 else None, face, faces, parent_rot)
         if cell in occupied:
             other = occupied[cell] or "the core"
             raise BodyError(path, f"two modules in one cell {cell}: this one and {other}")
@@ -242,23 +265,8 @@ def parse_body(data: Any, name: str = "") -> Body:
         if index >= MAX_MODULES:
             raise BodyError(path, f"more than {MAX_MODULES} modules")
         modules.append(Module(index, mtype, parent, face, rotation, faces, cell, depth, rot))
-
-        children = raw.get("children", {})
-        if children is None:
-            children = {}
-        if not isinstance(children, Mapping):
-            raise BodyError(_tree_path(faces, "children"),
-                            f"children must be a mapping of face to module, got "
-                            f"{type(children).__name__}")
-        for child_face in children:
-            if child_face not in FACES[mtype]:
-                raise BodyError(_tree_path(faces + (str(child_face),)),
-                                f"a {mtype} has no face {child_face!r} "
-                                f"(faces: {', '.join(FACES[mtype])})")
-        for child_face in FACES[mtype]:
-            if child_face in children and children[child_face] is not None:
-                queue.append((children[child_face], index, child_face, faces + (child_face,),
-                              rot, ancestors))
+        queue.extend((child, index, child_face, faces + (child_face,), rot, ancestors)
+                     for child_face, child in _children(raw, mtype, faces))
     return _finish(name, modules)
 
 

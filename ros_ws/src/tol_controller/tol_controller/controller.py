@@ -19,6 +19,7 @@ import numpy as np
 
 from tol_controller.body import Body
 from tol_controller.brain import Brain
+from tol_controller.checks import require_choice, require_number
 from tol_controller.cpg import INTEGRATORS, CpgNetwork, system_matrix
 from tol_controller.steering import DEFAULT_EXPONENT, heading_error, steering_gains
 
@@ -26,10 +27,6 @@ from tol_controller.steering import DEFAULT_EXPONENT, heading_error, steering_ga
 JOINT_LIMIT = math.radians(45.0)
 # RK4 is stable for an oscillator of angular frequency w when |w| dt < 2.83 (2 sqrt 2).
 _RK4_STABILITY = 2.8
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _stale(now: float, stamp: float | None, timeout: float) -> bool:
@@ -61,21 +58,12 @@ class ControllerSettings:
     joint_limit: float = JOINT_LIMIT
 
     def __post_init__(self) -> None:
+        """Validate every field; the ValueError starts with the field's name."""
         for name in ("control_rate", "input_timeout", "joint_limit"):
-            value = getattr(self, name)
-            if not (_is_number(value) and math.isfinite(value) and value > 0):
-                raise ValueError(f"controller setting {name} must be a positive number, "
-                                 f"got {value!r}")
-        if not (_is_number(self.target_timeout) and math.isfinite(self.target_timeout)):
-            raise ValueError(f"controller setting target_timeout must be a number, got "
-                             f"{self.target_timeout!r}")
-        if self.integrator not in INTEGRATORS:
-            raise ValueError(f"controller setting integrator must be one of "
-                             f"{', '.join(INTEGRATORS)}, got {self.integrator!r}")
-        if not (_is_number(self.steering_exponent) and math.isfinite(self.steering_exponent)
-                and self.steering_exponent >= 0):
-            raise ValueError(f"controller setting steering_exponent must be >= 0, got "
-                             f"{self.steering_exponent!r}")
+            require_number(name, getattr(self, name), 0, strict=True)
+        require_number("target_timeout", self.target_timeout)
+        require_choice("integrator", self.integrator, INTEGRATORS)
+        require_number("steering_exponent", self.steering_exponent, 0)
 
     @property
     def dt(self) -> float:

@@ -21,19 +21,13 @@ from numbers import Integral
 import numpy as np
 import scipy.linalg
 
+from tol_controller.checks import require_choice, require_finite_vector, require_number
+
 INITIAL_STATE: float = math.sqrt(2) / 2
 INTEGRATORS = ("rk4", "euler", "exact")
 
 
-def _finite_vector(name: str, values: np.ndarray | Sequence[float]) -> np.ndarray:
-    """Return values as a 1-D float array, raising ValueError if not 1-D or not finite."""
-    array = np.asarray(values, dtype=float)
-    if array.ndim != 1:
-        raise ValueError(f"{name} must be 1-D, got shape {array.shape}")
-    bad = np.flatnonzero(~np.isfinite(array))
-    if bad.size:
-        raise ValueError(f"{name} must be finite, entry {bad[0]} is {array[bad[0]]}")
-    return array
+_finite_vector = require_finite_vector
 
 
 def _checked_pairs(pairs: Sequence[tuple[int, int]], n: int) -> list[tuple[int, int]]:
@@ -109,14 +103,8 @@ class CpgNetwork:
         integrator: str = "rk4",
     ) -> None:
         """Validate the weights, build M and P, and start at x = y = sqrt(2)/2."""
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"unknown integrator {integrator!r}, expected one of {INTEGRATORS}")
-        try:
-            dt = float(dt)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"dt must be a number, got {dt!r}") from exc
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0, got {dt}")
+        require_choice("integrator", integrator, INTEGRATORS)
+        dt = require_number("dt", dt, 0, strict=True)
         self._matrix = system_matrix(internal, pairs, coupling)
         self._n = self._matrix.shape[0] // 2
         self._dt = dt

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from tol_controller.checks import require_number
+
 LEFT, RIGHT, AXIS = 1, -1, 0
 DEFAULT_EXPONENT = 7
 
@@ -18,19 +20,11 @@ _VALID_SIDES = (LEFT, RIGHT, AXIS)
 
 
 def _check_theta(theta: float) -> float:
-    """Return theta as a float, raising ValueError if it is NaN or infinite."""
-    theta = float(theta)
-    if not math.isfinite(theta):
-        raise ValueError(f"theta must be finite, got {theta}")
-    return theta
+    return require_number("theta", theta)
 
 
 def _check_exponent(exponent: float) -> float:
-    """Return exponent as a float, raising ValueError unless finite and >= 0."""
-    exponent = float(exponent)
-    if not (math.isfinite(exponent) and exponent >= 0):
-        raise ValueError(f"exponent must be finite and >= 0, got {exponent}")
-    return exponent
+    return require_number("exponent", exponent, 0)
 
 
 def heading_error(x: float, y: float, heading: float, target_x: float, target_y: float) -> float:

@@ -102,9 +102,13 @@ class SimNode(Node):
             self.get_logger().info("trial worker ready (live simulation off): service "
                                    f"{self.srv.srv_name}")
             return
+        self._start_live(reliable)
+
+    def _start_live(self, qos: QoSProfile) -> None:
+        """Load the robot, create the live topics and start the simulation thread."""
         path = resolve_robot_file(self.robot_param)
         self.body = load_body(path)
-        self.world = World(self.body, physics)
+        self.world = World(self.body, self.physics)
         self.names = self.body.joint_names
         self.index = {n: i for i, n in enumerate(self.names)}
         self.targets = np.zeros(len(self.names))
@@ -112,13 +116,13 @@ class SimNode(Node):
         self._cmd_event = threading.Event()
         self._cmd_stamp: float | None = None
         self._warned: set[str] = set()
-        self.pub_joints = self.create_publisher(JointState, "joint_states", reliable)
-        self.pub_odom = self.create_publisher(Odometry, "odom", reliable)
-        self.pub_clock = self.create_publisher(Clock, "/clock", reliable)
-        self.create_subscription(JointState, "joint_commands", self.on_command, reliable)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
+        self.pub_odom = self.create_publisher(Odometry, "odom", qos)
+        self.pub_clock = self.create_publisher(Clock, "/clock", qos)
+        self.create_subscription(JointState, "joint_commands", self.on_command, qos)
         self.get_logger().info(
             f"robot {self.body.name!r} ({path}): {len(self.body.modules)} modules, joints "
-            f"{', '.join(self.names) or 'none'}; physics {physics.physics_rate:g} Hz, "
+            f"{', '.join(self.names) or 'none'}; physics {self.physics.physics_rate:g} Hz, "
             f"real_time_factor {self.real_time_factor:g}, lockstep {self.lockstep}")
         self.thread = threading.Thread(target=self._loop, name="sim", daemon=True)
         self.thread.start()

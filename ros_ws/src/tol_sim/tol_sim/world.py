@@ -17,6 +17,7 @@ import numpy as np
 import pybullet as pb
 
 from tol_controller.body import BRICK, CORE, FACE_YAW_DEG, HINGE, Body
+from tol_controller.checks import require_int, require_number
 from tol_controller.controller import JOINT_LIMIT
 from tol_controller.steering import yaw_from_quaternion
 
@@ -72,28 +73,19 @@ class PhysicsSettings:
     max_height: float = 1.0              # m above the ground (the robot left it)
 
     def __post_init__(self) -> None:
+        """Validate every field; the ValueError starts with the field's name."""
         for name in ("physics_rate", "contact_threshold", "max_effort", "max_velocity",
                      "joint_limit", "max_speed", "max_height", "servo_gain", "servo_rate",
                      "servo_tracking"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"physics setting {name} must be a positive number, got {v!r}")
-        if not (isinstance(self.start_heading, (int, float))
-                and not isinstance(self.start_heading, bool)
-                and math.isfinite(self.start_heading)):
-            raise ValueError(f"physics setting start_heading must be a finite angle in degrees, "
-                             f"got {self.start_heading!r}")
+            require_number(name, getattr(self, name), 0, strict=True)
+        require_number("start_heading", self.start_heading)
         for name in ("friction", "gravity"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"physics setting {name} must be >= 0, got {v!r}")
+            require_number(name, getattr(self, name), 0)
         if self.servo_tracking > self.physics_rate:
-            raise ValueError(f"physics setting servo_tracking ({self.servo_tracking:g} 1/s) must "
-                             f"be <= physics_rate ({self.physics_rate:g} Hz): PyBullet's "
-                             f"per-step gain would exceed 1")
-        if not (isinstance(self.solver_iterations, int) and self.solver_iterations > 0):
-            raise ValueError(f"physics setting solver_iterations must be a positive integer, "
-                             f"got {self.solver_iterations!r}")
+            raise ValueError(f"servo_tracking: must be <= physics_rate "
+                             f"({self.physics_rate:g} Hz), or PyBullet's per-step gain would "
+                             f"exceed 1, got {self.servo_tracking:g} 1/s")
+        require_int("solver_iterations", self.solver_iterations, 1)
 
     @property
     def dt(self) -> float:

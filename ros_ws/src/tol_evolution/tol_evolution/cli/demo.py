@@ -89,7 +89,7 @@ def draw(path: list[tuple[float, float, float, float]], target: tuple[float, flo
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> None:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
     ap.add_argument("--robot", default=DEFAULT_ROBOT, help="example name or robot file")
     ap.add_argument("--brain", default=None, help="brain file (default: the paired one)")
@@ -101,18 +101,25 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--every", type=float, default=5.0, help="print progress every S seconds")
     ap.add_argument("--figure", default=os.path.join("runs", "demo", "path.png"),
                     help="where to draw the path (default runs/demo/path.png; '' = none)")
-    args = ap.parse_args(argv)
+    return ap
 
-    body_file = resolve_robot_file(args.robot)
-    brain_file = args.brain or str(brain_file_for(body_file))
-    body, brain = load_body(body_file), load_brain(brain_file)
-    brain.check_fits(body)
-    tx, ty = target_point(math.radians(args.target_direction), args.distance)
-    print(f"robot {body.name} ({len(body.modules)} modules, {len(body.joints)} joints), brain "
-          f"{brain_file}\ntarget ({tx:.2f}, {ty:.2f}) m at {args.target_direction:g} deg; "
-          f"{args.duration:g} s over ROS 2 (domain {os.environ.get('ROS_DOMAIN_ID', '0')})",
-          flush=True)
 
+def _wait(node, procs: dict[str, subprocess.Popen], done, deadline: float, what: str) -> None:
+    """Spin ``node`` until ``done()``; exit naming a node process that died or the timeout."""
+    while not done():
+        rclpy.spin_once(node, timeout_sec=0.1)
+        for name, proc in procs.items():
+            if proc.poll() is not None:
+                sys.exit(f"demo: {name} exited: {proc.stderr.read()[-2000:]}")
+        if time.monotonic() > deadline:
+            sys.exit(f"demo: {what}")
+
+
+def walk_live(body_file: str, brain_file: str, target: tuple[float, float],
+              args: argparse.Namespace) -> list[tuple[float, float, float, float]]:
+    """Run sim_node and controller_node over DDS, print progress every ``args.every`` s, and
+    return the core's path (t, x, y, heading) sampled every SAMPLE_PERIOD."""
+    tx, ty = target
     sim = start("tol_sim", "sim_node", f"robot:={body_file}", "lockstep:=true",
                 f"real_time_factor:={1.0 if args.real_time else 0.0}")
     ctl = None
@@ -124,12 +131,12 @@ def main(argv: list[str] | None = None) -> None:
     def on_odom(msg: Odometry) -> None:
         t = stamp_seconds(msg.header.stamp)
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        heading = yaw_from_quaternion(q.x, q.y, q.z, q.w)
         k = round(t / SAMPLE_PERIOD)
         if abs(k * SAMPLE_PERIOD - t) < 1e-6 and t <= args.duration + 1e-9:
-            samples[k] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+            samples[k] = (p.x, p.y, heading)
         if t >= shown[0] + args.every - 1e-9 and t <= args.duration + 1e-9:
             shown[0] = t
-            heading = yaw_from_quaternion(q.x, q.y, q.z, q.w)
             theta = heading_error(p.x, p.y, heading, tx, ty)
             print(f"  t = {t:5.1f} s   x = {p.x:+.3f} m   y = {p.y:+.3f} m   heading "
                   f"{math.degrees(heading):+6.1f} deg   target at {-math.degrees(theta):+6.1f} "
@@ -143,36 +150,26 @@ def main(argv: list[str] | None = None) -> None:
         # In lockstep the simulation waits at t = 0 (re-sending its state) until a controller
         # answers: start the controller once this watcher hears the simulation, so no sample
         # is missed.
-        while 0 not in samples:
-            rclpy.spin_once(node, timeout_sec=0.1)
-            if sim.poll() is not None:
-                sys.exit(f"demo: sim_node exited: {sim.stderr.read()[-2000:]}")
-            if time.monotonic() - started > 60:
-                sys.exit("demo: no odom from sim_node within 60 s")
+        _wait(node, {"sim_node": sim}, lambda: 0 in samples, started + 60,
+              "no odom from sim_node within 60 s")
         ctl = start("tol_controller", "controller_node", f"robot:={body_file}",
                     f"brain:={brain_file}", "trigger:=pose", f"target:=[{tx}, {ty}]")
-        while last not in samples:
-            rclpy.spin_once(node, timeout_sec=0.1)
-            for proc, name in ((sim, "sim_node"), (ctl, "controller_node")):
-                if proc.poll() is not None:
-                    sys.exit(f"demo: {name} exited: {proc.stderr.read()[-2000:]}")
-            if time.monotonic() - started > 120 + (args.duration if args.real_time else 0):
-                sys.exit("demo: the live loop did not finish in time")
+        _wait(node, {"sim_node": sim, "controller_node": ctl}, lambda: last in samples,
+              started + 120 + (args.duration if args.real_time else 0),
+              "the live loop did not finish in time")
     finally:
         if ctl is not None:
             stop(ctl)
         stop(sim)
         node.destroy_node()
         rclpy.shutdown()
+    return [(k * SAMPLE_PERIOD, *samples[k]) for k in range(last + 1) if k in samples]
 
-    path = [(k * SAMPLE_PERIOD, *samples[k]) for k in range(last + 1) if k in samples]
+
+def report(body, path, target: tuple[float, float], args: argparse.Namespace) -> None:
+    """Print the trial's score and how the robot turned; draw the path (``args.figure``)."""
+    tx, ty = target
     score = score_path([(x, y) for _, x, y, _ in path], math.radians(args.target_direction))
-    runner = TrialRunner()
-    fast = runner.run(body, brain, (tx, ty), args.duration)
-    runner.close()
-    # Poses must agree bit for bit (times agree to rounding: k * 0.2 vs steps / rate).
-    same = len(fast.path) == len(path) and all(
-        tuple(map(float, a[1:])) == b[1:] for a, b in zip(fast.path, path))
     print(f"\ntrial ({len(path)} samples every {SAMPLE_PERIOD:g} s): end ({path[-1][1]:+.3f}, "
           f"{path[-1][2]:+.3f}) m")
     print(f"  beta (progress toward the target) {score.beta:+.3f} m, alpha (off the line) "
@@ -192,6 +189,27 @@ def main(argv: list[str] | None = None) -> None:
              f"{body.name}: beta {score.beta:+.2f} m toward {args.target_direction:g} deg in "
              f"{args.duration:g} s")
         print(f"  path drawn in {args.figure}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parser().parse_args(argv)
+    body_file = resolve_robot_file(args.robot)
+    brain_file = args.brain or str(brain_file_for(body_file))
+    body, brain = load_body(body_file), load_brain(brain_file)
+    brain.check_fits(body)
+    target = target_point(math.radians(args.target_direction), args.distance)
+    print(f"robot {body.name} ({len(body.modules)} modules, {len(body.joints)} joints), brain "
+          f"{brain_file}\ntarget ({target[0]:.2f}, {target[1]:.2f}) m at "
+          f"{args.target_direction:g} deg; {args.duration:g} s over ROS 2 (domain "
+          f"{os.environ.get('ROS_DOMAIN_ID', '0')})", flush=True)
+    path = walk_live(body_file, brain_file, target, args)
+    report(body, path, target, args)
+    runner = TrialRunner()
+    fast = runner.run(body, brain, target, args.duration)
+    runner.close()
+    # Poses must agree bit for bit (times agree to rounding: k * 0.2 vs steps / rate).
+    same = len(fast.path) == len(path) and all(
+        tuple(map(float, a[1:])) == b[1:] for a, b in zip(fast.path, path))
     print(f"  fast in-process trial of the same robot: {fast.wall_time:.3f} s wall, path "
           f"{'identical' if same else 'DIFFERENT'} to the live run over ROS")
     if not same:

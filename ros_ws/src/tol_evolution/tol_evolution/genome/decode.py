@@ -37,6 +37,7 @@ from tol_controller.body import (
     parse_body,
 )
 from tol_controller.brain import Brain
+from tol_controller.checks import require_choice, require_int
 from tol_evolution.genome.cppn import Genome, NeatParams
 
 # Body CPPN: inputs (after the bias) x, y, z, depth; outputs brick, hinge, empty, rot 0, rot 90.
@@ -138,10 +139,8 @@ def decode_body(genome: Genome, max_modules: int = MAX_MODULES, choose: str = "h
                 name: str = "") -> Body:
     """Grow the body a body genome encodes (see the module docstring)."""
     _check_shape(genome, BODY_INPUTS, BODY_OUTPUTS, "body")
-    if isinstance(max_modules, bool) or not isinstance(max_modules, int) or max_modules < 1:
-        raise ValueError(f"max_modules must be an integer >= 1, got {max_modules!r}")
-    if choose not in CHOICES:
-        raise ValueError(f"choose must be one of {', '.join(CHOICES)}, got {choose!r}")
+    require_int("max_modules", max_modules, 1)
+    require_choice("choose", choose, CHOICES)
     tree: dict[str, Any] = {"type": CORE, "children": {}}
     cells = [(0, 0, 0)]
     occupied = {cells[0]}

@@ -26,13 +26,18 @@ values (not on the order trials finished in), and a resumed run replays exactly.
 from __future__ import annotations
 
 import copy
-import math
-import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+
+from tol_controller.checks import (
+    require_choice,
+    require_int,
+    require_number,
+    require_probability,
+)
 
 SURVIVOR_MODES: tuple[str, ...] = ("paper", "tournament")
 STATE_FORMAT = "tol_evolution.MuPlusLambda/1"
@@ -43,38 +48,6 @@ _INIT, _SELECT, _VARY, _CROSSOVER, _MUTATE, _SURVIVE = range(6)
 InitFn = Callable[[np.random.Generator], Any]
 CrossoverFn = Callable[[Any, Any, np.random.Generator, bool], Any]
 MutateFn = Callable[[Any, np.random.Generator], Any]
-
-
-def require_int(name: str, value: Any, minimum: int | None = None) -> int:
-    """Return ``value`` if it is an integer (not a bool) >= ``minimum``; else a ValueError."""
-    ok = isinstance(value, numbers.Integral) and not isinstance(value, bool)
-    if not ok or (minimum is not None and value < minimum):
-        bound = f" >= {minimum}" if minimum is not None else ""
-        raise ValueError(f"{name}: must be an integer{bound}, got {value!r}")
-    return int(value)
-
-
-def require_number(name: str, value: Any, minimum: float | None = None,
-                   strict: bool = False) -> float:
-    """Return ``value`` as a float if it is a finite number (not a bool) >= ``minimum``.
-
-    With ``strict`` the bound is exclusive (> minimum). The ValueError names the value.
-    """
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
-    if ok and minimum is not None:
-        ok = value > minimum if strict else value >= minimum
-    if not ok:
-        bound = "" if minimum is None else f" {'>' if strict else '>='} {minimum:g}"
-        raise ValueError(f"{name}: must be a finite number{bound}, got {value!r}")
-    return float(value)
-
-
-def require_probability(name: str, value: Any) -> float:
-    """Return ``value`` as a float if it is a number in [0, 1]; else ValueError naming it."""
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and 0.0 <= value <= 1.0
-    if not ok:
-        raise ValueError(f"{name}: must be a probability in [0, 1], got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -97,9 +70,7 @@ class EAParams:
         require_int("tournament", self.tournament, 1)
         for name in ("crossover_prob", "mutation_prob"):
             object.__setattr__(self, name, require_probability(name, getattr(self, name)))
-        if self.survivors not in SURVIVOR_MODES:
-            raise ValueError(f"survivors: unknown value {self.survivors!r} (expected "
-                             f"{' or '.join(SURVIVOR_MODES)})")
+        require_choice("survivors", self.survivors, SURVIVOR_MODES)
         if self.survivors == "paper" and self.offspring > self.population:
             raise ValueError(f"offspring: must be <= population ({self.population}) with "
                              f"survivors 'paper' (the best population - offspring parents "
@@ -216,12 +187,7 @@ class MuPlusLambda:
         for c in self._pending:
             if c.id not in fitness:
                 raise ValueError(f"fitness of candidate {c.id} is missing")
-            value = fitness[c.id]
-            if (not isinstance(value, numbers.Real) or isinstance(value, bool)
-                    or not math.isfinite(value)):
-                raise ValueError(f"fitness of candidate {c.id} must be a finite number, "
-                                 f"got {value!r}")
-            told.append((c, float(value)))
+            told.append((c, require_number(f"fitness of candidate {c.id}", fitness[c.id])))
         if self.generation < 0:
             survivors = told
         elif self.params.survivors == "paper":

@@ -42,7 +42,13 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.neighbors import KNeighborsRegressor
 
-from tol_evolution.optim.ea import require_int, require_number, require_probability
+from tol_controller.checks import (
+    require_bool,
+    require_finite_vector,
+    require_int,
+    require_number,
+    require_probability,
+)
 
 
 @dataclass(frozen=True)
@@ -92,8 +98,7 @@ class RevDEParams:
         object.__setattr__(self, "upper", require_number("upper", self.upper))
         if not self.lower < self.upper:
             raise ValueError(f"upper: must be > lower ({self.lower:g}), got {self.upper:g}")
-        if not isinstance(self.clip_initial, bool):
-            raise ValueError(f"clip_initial: must be true or false, got {self.clip_initial!r}")
+        require_bool("clip_initial", self.clip_initial)
 
     @property
     def assessments(self) -> int:
@@ -153,12 +158,7 @@ class RevDEkNN:
 
     def __init__(self, x0: np.ndarray, rng: np.random.Generator,
                  params: RevDEParams = RevDEParams()) -> None:
-        x = np.array(x0, dtype=float)
-        if x.ndim != 1:
-            raise ValueError(f"x0 must be a 1-D vector, got shape {x.shape}")
-        bad = np.flatnonzero(~np.isfinite(x))
-        if bad.size:
-            raise ValueError(f"x0[{bad[0]}] is {x[bad[0]]} (weights must be finite)")
+        x = require_finite_vector("x0", x0).copy()
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         if not isinstance(params, RevDEParams):

@@ -32,9 +32,18 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from tol_controller.checks import (
+    is_real,
+    require_bool,
+    require_choice,
+    require_int,
+    require_number,
+    require_probability,
+)
 from tol_controller.controller import ControllerSettings
-from tol_evolution.genome.decode import DEFAULT_GAIT_SCALE, GaitScale
-from tol_evolution.optim.ea import EAParams, require_int, require_number, require_probability
+from tol_evolution.genome.cppn import NeatParams
+from tol_evolution.genome.decode import CHOICES, DEFAULT_GAIT_SCALE, GaitScale
+from tol_evolution.optim.ea import EAParams
 from tol_evolution.optim.revde import RevDEParams
 from tol_evolution.run.fitness import TARGET_DIRECTIONS_DEG, TARGET_DISTANCE, FitnessParams
 
@@ -45,16 +54,16 @@ PRESETS_DIR = Path(__file__).parent / "presets"
 PRESETS: tuple[str, ...] = ("paper", "quick")
 MODES: tuple[str, ...] = ("evolution_only", "evolution_learning")
 FUTURE_MODES: tuple[str, ...] = ("lamarckian",)
-CHOOSE_RULES: tuple[str, ...] = ("highest", "lowest")
+CHOOSE_RULES: tuple[str, ...] = CHOICES
 
-# NEAT mutation parameters of the CPPN genomes: SPEC-NOTES, and cppn.NeatParams's defaults for
-# weight_sigma (the authors' MultiNEAT perturbation was uniform in +-0.2) and weight_replace.
+# The NEAT mutation parameters a config sets (genome.neat); their defaults are cppn.NeatParams's
+# (SPEC-NOTES; weight_sigma 0.2 as the authors' MultiNEAT perturbation, uniform in +-0.2).
 NEAT_PROBABILITIES: tuple[str, ...] = ("add_connection", "add_node", "weight_mutation",
                                        "activation_mutation", "weight_replace")
-NEAT_DEFAULTS: Mapping[str, float | int] = MappingProxyType({
-    "add_connection": 0.08, "add_node": 0.01, "weight_mutation": 0.90,
-    "activation_mutation": 0.03, "weight_sigma": 0.2, "weight_replace": 0.1,
-    "max_weight": 8.0, "start_mutations": 10})
+NEAT_KEYS: tuple[str, ...] = (*NEAT_PROBABILITIES, "weight_sigma", "max_weight",
+                              "start_mutations")
+NEAT_DEFAULTS: Mapping[str, float | int] = MappingProxyType(
+    {key: getattr(NeatParams(), key) for key in NEAT_KEYS})
 
 
 class ConfigError(ValueError):
@@ -96,9 +105,7 @@ class GenomeParams:
     def __post_init__(self) -> None:
         """Validate every field; the ValueError starts with the field's name."""
         require_int("max_modules", self.max_modules, 1)
-        if self.choose not in CHOOSE_RULES:
-            raise ValueError(f"choose: unknown value {self.choose!r} (expected "
-                             f"{' or '.join(CHOOSE_RULES)})")
+        require_choice("choose", self.choose, CHOOSE_RULES)
         try:
             scale = GaitScale.of(self.gait_scale)
         except ValueError as exc:
@@ -127,7 +134,7 @@ def learning_params(raw: Mapping[str, Any], scale: GaitScale) -> RevDEParams:
     derived = {"lower": scale.low, "upper": scale.high,
                "init_sigma": scale.sigma(INIT_SIGMA_OUTPUT)}
     apart = [k for k in DERIVED_LEARNING_KEYS
-             if k in raw and not (_is_real(raw[k]) and float(raw[k]) == derived[k])]
+             if k in raw and not (is_real(raw[k]) and float(raw[k]) == derived[k])]
     if apart:
         given = ", ".join(f"learning.{k} = {raw[k]!r}" for k in apart)
         want = ", ".join(f"{k} = {derived[k]:g}" for k in apart)
@@ -136,10 +143,6 @@ def learning_params(raw: Mapping[str, Any], scale: GaitScale) -> RevDEParams:
             f"[{scale.low:g}, {scale.high:g}], which gives {want}); learning's bounds and "
             f"perturbation scale derive from the gait scale: change genome.gait_scale instead")
     return _params(RevDEParams, {**raw, **derived}, "learning")
-
-
-def _is_real(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _check_neat(neat: Any) -> dict[str, float | int]:
@@ -329,8 +332,8 @@ def _settings(cls: type, raw: Mapping[str, Any], path: str) -> dict[str, Any]:
     for key, value in raw.items():
         where = f"{path}.{key}"
         try:
-            if types[key] == "bool" and not isinstance(value, bool):
-                raise ValueError(f"{where}: must be true or false, got {value!r}")
+            if types[key] == "bool":
+                require_bool(where, value)
             if types[key] == "int":
                 value = require_int(where, value)
             elif types[key] == "float":
@@ -340,6 +343,8 @@ def _settings(cls: type, raw: Mapping[str, Any], path: str) -> dict[str, Any]:
             cls(**{key: value})
         except ValueError as exc:
             message = str(exc)
+            if message.startswith(f"{key}:"):        # the class names the field: the path
+                message = where + message[len(key):]
             raise ConfigError(message if message.startswith(where) else f"{where}: {message}"
                               ) from None
         values[key] = value

@@ -28,6 +28,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from tol_controller.checks import require_number
+from tol_sim.outcome import path_length as polyline_length
+
 TARGET_DIRECTIONS_DEG: tuple[float, float, float] = (0.0, 120.0, 240.0)
 TARGET_DIRECTIONS_RAD: tuple[float, ...] = tuple(math.radians(d) for d in TARGET_DIRECTIONS_DEG)
 TARGET_DISTANCE: float = 10.0
@@ -35,16 +38,7 @@ TARGET_DISTANCE: float = 10.0
 SAMPLE_COLUMNS: tuple[str, str, str, str] = ("t", "x", "y", "heading")
 
 
-def _finite(name: str, value: float) -> float:
-    """Return value as a float, raising ValueError naming it if it is not a finite number."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {number}")
-    return number
-
+_finite = require_number
 
 @dataclass(frozen=True)
 class FitnessParams:
@@ -62,12 +56,11 @@ class FitnessParams:
 
     def __post_init__(self) -> None:
         """Validate the fields: all finite, omega >= 0, epsilon > 0."""
-        for name in ("omega", "epsilon", "min_progress"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
-        if self.omega < 0.0:
-            raise ValueError(f"omega must be >= 0, got {self.omega}")
-        if self.epsilon <= 0.0:
-            raise ValueError(f"epsilon must be > 0, got {self.epsilon}")
+        object.__setattr__(self, "omega", require_number("omega", self.omega, 0))
+        object.__setattr__(self, "epsilon", require_number("epsilon", self.epsilon, 0,
+                                                           strict=True))
+        object.__setattr__(self, "min_progress", require_number("min_progress",
+                                                                self.min_progress))
 
 
 @dataclass(frozen=True)
@@ -120,8 +113,7 @@ def _checked_path(xy: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
 
 def path_length(xy: np.ndarray | Sequence[Sequence[float]]) -> float:
     """Sum of the distances between consecutive samples of an (N, 2) path, metres."""
-    path = _checked_path(xy)
-    return float(np.hypot(*np.diff(path, axis=0).T).sum())
+    return polyline_length(_checked_path(xy))
 
 
 def deviation_angle(delta: float, target_direction: float) -> float:
@@ -176,8 +168,6 @@ def mean_fitness(scores: Sequence[TargetScore]) -> float:
 def displacement_velocity(xy: np.ndarray | Sequence[Sequence[float]], duration: float) -> float:
     """|end - start| / duration in m/s: the authors' displacement-velocity descriptor."""
     path = _checked_path(xy)
-    seconds = _finite("duration", duration)
-    if seconds <= 0.0:
-        raise ValueError(f"duration must be > 0, got {seconds}")
+    seconds = require_number("duration", duration, 0, strict=True)
     dx, dy = path[-1] - path[0]
     return float(math.hypot(dx, dy)) / seconds
