@@ -1,6 +1,5 @@
 """Unit tests for tol_evolution.optim.ea: (mu + lambda) ask/tell on a toy float-vector genome."""
 
-import json
 from collections import Counter
 
 import numpy as np
@@ -246,30 +245,6 @@ def test_the_order_of_the_fitness_mapping_does_not_matter():
         return dict(reversed(sphere(batch).items()))
 
     assert same_asks(run(make(params), 6), run(make(params), 6, reversed_sphere))
-
-
-def test_state_round_trip_mid_run_continues_identically():
-    params = EAParams(population=10, offspring=5, generations=6, survivors="tournament")
-    original = make(params, seed=3)
-    run(original, 3)
-    text = json.dumps(original.state(lambda g: g.tolist()))
-    resumed = MuPlusLambda.from_state(json.loads(text), init, crossover, mutate, np.array)
-    assert resumed.generation == original.generation == 2
-    assert resumed.robots_built == original.robots_built == 20
-    assert [(c.id, f) for c, f in resumed.population] == \
-        [(c.id, f) for c, f in original.population]
-    assert same_asks(run(original, 4), run(resumed, 4))
-    assert resumed.done and original.done
-
-
-def test_state_taken_between_ask_and_tell_re_creates_the_pending_ask():
-    ea = make(EAParams(population=10, offspring=5))
-    run(ea, 2)
-    pending = ea.ask()
-    state = ea.state(lambda g: g.tolist())
-    assert state["robots_built"] == 15
-    resumed = MuPlusLambda.from_state(state, init, crossover, mutate, np.array)
-    assert same_asks([pending], [resumed.ask()])
 
 
 def test_the_run_is_done_after_generations_offspring_rounds():

@@ -249,7 +249,9 @@ def test_resume_replays_a_body_that_could_not_be_simulated_exactly(tmp_path):
 
 # --- genomes and modes ---------------------------------------------------------------------
 
-def test_genomes_json_round_trip_is_lossless():
+def test_genomes_as_recorded_read_back_to_the_same_robot():
+    """The bag records each genome's JSON (bag.records.individual_record): read back, it
+    decodes to the same body and brain, also after mutation and crossover."""
     run = EvolutionRun(CFG, "evolution_only", 3, "unused", InProcessBackend(TrialRunner()),
                        log=quiet)
     rng = np.random.default_rng(4)
@@ -258,15 +260,15 @@ def test_genomes_json_round_trip_is_lossless():
         g = run._mutate(g, rng)
     other = run._init(rng)
     for genomes in (g, run._crossover(g, other, rng, True)):
-        data = json.loads(json.dumps(genomes.to_json()))
-        back = Genomes.from_json(data)
+        back = Genomes(cppn.Genome.from_json(genomes.body.to_json()),
+                       cppn.Genome.from_json(genomes.brain.to_json()))
         assert back == genomes
-        assert back.to_json() == genomes.to_json()
-        assert isinstance(back.body, cppn.Genome)
         body = decode.decode_body(back.body, max_modules=CFG.genome.max_modules,
                                   choose=CFG.genome.choose)
         assert body == decode.decode_body(genomes.body, max_modules=CFG.genome.max_modules,
                                           choose=CFG.genome.choose)
+        assert np.array_equal(decode.decode_brain(back.brain, body).weights,
+                              decode.decode_brain(genomes.brain, body).weights)
 
 
 def test_evolution_only_assesses_each_inherited_brain_once(tmp_path):

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,7 +40,6 @@ from tol_controller.checks import (
 )
 
 SURVIVOR_MODES: tuple[str, ...] = ("paper", "tournament")
-STATE_FORMAT = "tol_evolution.MuPlusLambda/1"
 
 # Purposes of the derived generators (the last entry of the seed list).
 _INIT, _SELECT, _VARY, _CROSSOVER, _MUTATE, _SURVIVE = range(6)
@@ -210,31 +209,3 @@ class MuPlusLambda:
             winner = min((pool[i] for i in draws), key=_rank)
             chosen.setdefault(winner[0].id, winner)
         return list(chosen.values())
-
-    def state(self, genome_to_json: Callable[[Any], Any]) -> dict[str, Any]:
-        """JSON-able snapshot as of the last tell (a pending ask is re-created on resume)."""
-        return {
-            "format": STATE_FORMAT,
-            "params": asdict(self.params),
-            "seed": self.seed,
-            "generation": self.generation,
-            "robots_built": self._next_id,
-            "population": [{"id": c.id, "generation": c.generation, "parents": list(c.parents),
-                            "fitness": f, "genome": genome_to_json(c.genome)}
-                           for c, f in self._population],
-        }
-
-    @classmethod
-    def from_state(cls, state: Mapping[str, Any], init: InitFn, crossover: CrossoverFn,
-                   mutate: MutateFn, genome_from_json: Callable[[Any], Any]) -> MuPlusLambda:
-        """Rebuild an optimizer from ``state()``; it continues exactly as the original would."""
-        if state.get("format") != STATE_FORMAT:
-            raise ValueError(f"not a {STATE_FORMAT} state (format {state.get('format')!r})")
-        ea = cls(EAParams(**state["params"]), state["seed"], init, crossover, mutate)
-        ea.generation = require_int("generation", state["generation"], -1)
-        ea._next_id = require_int("robots_built", state["robots_built"], 0)
-        ea._population = [
-            (Candidate(m["id"], m["generation"], tuple(m["parents"]),
-                       genome_from_json(m["genome"])), float(m["fitness"]))
-            for m in state["population"]]
-        return ea

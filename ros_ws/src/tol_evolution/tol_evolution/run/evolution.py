@@ -84,13 +84,6 @@ class Genomes:
     body: cppn.Genome
     brain: cppn.Genome
 
-    def to_json(self) -> dict[str, Any]:
-        return {"body": self.body.to_dict(), "brain": self.brain.to_dict()}
-
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> Genomes:
-        return cls(cppn.Genome.from_dict(data["body"]), cppn.Genome.from_dict(data["brain"]))
-
 
 class EvolutionRun:
     def __init__(self, config: ExperimentConfig, mode: str, seed: int, out_dir: str | Path,
@@ -121,10 +114,8 @@ class EvolutionRun:
 
     # -- genome operations (all randomness from the generators the EA hands in) ----------
     def _init(self, rng: np.random.Generator) -> Genomes:
-        return Genomes(cppn.Genome.initial(decode.BODY_INPUTS, decode.BODY_OUTPUTS, rng,
-                                           self.neat),
-                       cppn.Genome.initial(decode.BRAIN_INPUTS, decode.BRAIN_OUTPUTS, rng,
-                                           self.neat))
+        return Genomes(decode.initial_body_genome(rng, self.neat),
+                       decode.initial_brain_genome(rng, self.neat))
 
     def _crossover(self, a: Genomes, b: Genomes, rng: np.random.Generator,
                    a_fitter: bool) -> Genomes:
