@@ -1,4 +1,5 @@
-"""Runs as analysis data: one RunData per run directory, built from its bag (reader.py).
+"""Runs as analysis data: one RunData per run directory, built from its bag
+(tol_evolution.bag.reader).
 
     runs = load_runs(["runs/2026-12-13T0100"])        # finds every run below the paths
     by_mode = group_by_mode(runs)                      # {"evolution_only": [...], ...}

@@ -193,6 +193,15 @@ class EvolutionRun:
 
     # -- the run -----------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
+        """Run (or resume) the experiment to its end and return its summary (mode, seed,
+        generations, robots built, evaluations, trials, replayed trials, the best robot, the
+        final population, the bag's path, wall time).
+
+        The loop, one generation per pass: ask the EA for candidates, decode each into a body
+        and an inherited brain, build each robot's assessment (learning_batches), let the
+        Scheduler run them all over the backend (trials recorded as they finish), record the
+        individuals, tell the EA their fitness by id, record the generation. The bag is closed
+        whatever happens; RunError names a run directory that cannot be used."""
         writer = self._prepare()
         ea = MuPlusLambda(self.cfg.evolution, self.seed, self._init, self._crossover,
                           self._mutate)
