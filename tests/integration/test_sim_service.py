@@ -35,7 +35,7 @@ def test_service_runs_a_batch_like_the_in_process_trial_and_survives_bad_request
     with nodes(ros_domain, ("tol_sim", "sim_node", "--ros-args", "-r", "__ns:=/worker7",
                             "-p", "live:=false")) as (sim,), client(ros_domain) as c:
         cli = c.node.create_client(RunTrials, "/worker7/run_trials")
-        resp = c.call(cli, request(body, brains, targets))
+        first = resp = c.call(cli, request(body, brains, targets))
         assert resp.ok, resp.error
         assert len(resp.results) == 4
         runner = TrialRunner()
@@ -67,19 +67,36 @@ def test_service_runs_a_batch_like_the_in_process_trial_and_survives_bad_request
         no_targets = request(body, brains[:1], [])
         bad_duration = request(body, brains[:1], targets[:1], duration=-1.0)
         nan_target = request(body, brains[:1], [(float("nan"), 0.0)])
+        # Requests that used to kill the worker or hold it for days (issue: hardening).
+        overflow = request(body, brains[:1], targets[:1], duration=7.5e305)
+        days = request(body, brains[:1], targets[:1], duration=1e9)
+        too_much = request(body, brains * 50, targets, duration=3000.0)   # 600,000 s
+        many_brains = request(body, brains * 501, targets[:1])
+        many_hinges = request(body, brains[:1], targets[:1])
+        many_hinges.request.body.modules = [Module(parent=-1, type="core")] + [
+            Module(parent=k, face="front", type="hinge") for k in range(128)]
+        deep = request(body, brains[:1], targets[:1])
+        deep.request.body.modules = [Module(parent=-1, type="core")] + [
+            Module(parent=k, face="front", type="brick") for k in range(600)]
         for req, words in [(bad_type, "wheel"), (bad_parent, "modules[2].parent"),
                            (no_core, "core"), (wrong_brain, "brains[0]"),
                            (nan_brain, "finite"), (no_targets, "no targets"),
-                           (bad_duration, "duration")]:
+                           (bad_duration, "duration: must be a finite number > 0"),
+                           (nan_target, "targets[0]: must be finite"),
+                           (overflow, "<= 3600"), (days, "<= 3600"),
+                           (too_much, "more than max_request_seconds (36000)"),
+                           (many_brains, "1002 brains: more than max_brains (1000)"),
+                           (many_hinges, "more than 127 hinges"),
+                           (deep, "more than 200 modules")]:
             resp = c.call(cli, req)
             assert not resp.ok and words in resp.error, (words, resp.error)
             assert list(resp.results) == []
-        resp = c.call(cli, nan_target)
-        assert resp.ok and resp.results[0].status == TrialResult.STATUS_INVALID
-        assert "not finite" in resp.results[0].error
+            assert sim.alive(), sim.output()
 
-        resp = c.call(cli, request(body, brains[:1], targets[:1]))
-        assert resp.ok and len(resp.results) == 1
+        # ... and it still answers the first good request bit for bit.
+        again = c.call(cli, request(body, brains, targets))
+        assert again.ok and [list(r.path) for r in again.results] == [
+            list(r.path) for r in first.results]
         assert sim.alive(), sim.output()
 
 

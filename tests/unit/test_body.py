@@ -6,6 +6,7 @@ about the axis pointing away from its parent, relative to the parent (so rolls a
 """
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,9 @@ import yaml
 from support import brick, core, hinge
 
 from tol_controller.body import (
+    MAX_FILE_BYTES,
+    MAX_HINGES,
+    MAX_MODULES,
     BodyError,
     brain_file_for,
     load_body,
@@ -493,8 +497,58 @@ def test_missing_file_is_a_body_error(tmp_path):
 
 
 def test_directory_instead_of_file_is_a_body_error(tmp_path):
-    with pytest.raises(BodyError, match="cannot read robot file"):
+    with pytest.raises(BodyError, match="is not a regular file"):
         load_body(tmp_path)
+
+
+def test_a_fifo_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "robot.json"
+    os.mkfifo(fifo)                     # reading it would wait for a writer forever
+    with pytest.raises(BodyError, match="is not a regular file"):
+        load_body(fifo)
+
+
+def test_a_huge_file_is_refused_before_it_is_read(tmp_path):
+    path = tmp_path / "big.json"
+    path.write_text(" " * (MAX_FILE_BYTES + 1))
+    with pytest.raises(BodyError, match=f"more than the {MAX_FILE_BYTES}"):
+        load_body(path)
+
+
+def chain(n: int, kind: str = "brick") -> dict:
+    """A core with one straight chain of n modules on its front face."""
+    tree = leaf = {"type": kind}
+    for _ in range(n - 1):
+        leaf["children"] = {"front": {"type": kind}}
+        leaf = leaf["children"]["front"]
+    return core(front=tree)
+
+
+def test_the_module_and_hinge_limits_are_refused_naming_the_module():
+    assert len(parse_body(chain(MAX_MODULES - 1)).modules) == MAX_MODULES
+    with pytest.raises(BodyError, match=f"more than {MAX_MODULES} modules"):
+        parse_body(chain(MAX_MODULES))
+    assert len(parse_body(chain(MAX_HINGES, "hinge")).joints) == MAX_HINGES
+    with pytest.raises(BodyError, match=f"more than {MAX_HINGES} hinges .*PyBullet") as info:
+        parse_body(chain(MAX_HINGES + 1, "hinge"))
+    assert info.value.path.count("front") == MAX_HINGES + 1    # the 128th hinge
+
+
+@pytest.mark.parametrize("suffix", [".json", ".yaml"])
+def test_the_deepest_body_allowed_reads_from_every_format(tmp_path, suffix):
+    tree = chain(MAX_MODULES - 1)
+    path = tmp_path / f"deep{suffix}"
+    path.write_text(json.dumps(tree))      # JSON is flow-style YAML (yaml.dump would recurse)
+    body = load_body(path)
+    assert len(body.modules) == MAX_MODULES
+    assert body == parse_body(body.to_tree())          # no recursion on the way back either
+
+
+def test_a_file_nested_deeper_than_any_reader_goes_is_a_body_error(tmp_path):
+    path = tmp_path / "abyss.json"
+    path.write_text('{"type": "core", "children": {"front": ' * 3000 + "{}" + "}}" * 3000)
+    with pytest.raises(BodyError, match="nested too deeply"):
+        load_body(path)
 
 
 # --- edge cases found in review -------------------------------------------------------------

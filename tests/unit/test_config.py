@@ -150,9 +150,13 @@ def test_a_file_without_base_starts_from_the_paper(tmp_path: Path):
     assert cfg.evolution.population == 100
 
 
-def test_an_empty_file_is_the_paper(tmp_path: Path):
+def test_an_empty_file_is_refused_not_taken_for_the_paper_preset(tmp_path: Path):
+    """A truncated or forgotten file must not silently start a days-long paper run."""
     path = tmp_path / "empty.yaml"
-    path.write_text("")
+    path.write_text("# nothing set yet\n")
+    with pytest.raises(ConfigError, match=r"empty\.yaml: empty; a config file sets at least"):
+        load_config(path)
+    path.write_text("base: paper\n")
     assert load_config(path).evolution == load_config("paper").evolution
 
 
@@ -202,7 +206,9 @@ def test_exponent_notation_reads_as_a_number(tmp_path: Path):
     ({"physics": {"start_heading": "north"}}, "physics.start_heading: must be a finite number"),
     ({"physics": {"servo_gain": 0}}, "physics.servo_gain: must be a finite number > 0, got 0.0"),
     ({"learning": {"scaling": 0}}, "learning.scaling: must be a finite number > 0"),
-    ({"trial": {"duration": -5}}, "trial.duration: must be a finite number > 0, got -5"),
+    ({"trial": {"duration": -5}}, "trial.duration: must be a finite number > 0 and <= 3600, "
+                                  "got -5"),
+    ({"trial": {"duration": 1e307}}, "trial.duration: must be a finite number > 0 and <= 3600"),
     ({"trial": {"target_directions_deg": []}}, "trial.target_directions_deg: must be a "
                                                "non-empty list"),
     ({"trial": {"target_directions_deg": [0, "north"]}}, "trial.target_directions_deg[1]: "),

@@ -42,8 +42,14 @@ ROTATIONS = (0, 90, 180, 270)
 FACE_YAW_DEG = {"front": 0, "left": 90, "back": 180, "right": -90}
 # Neighbouring CPGs: joints whose grid cells are within this Manhattan distance (paper: 2).
 NEIGHBOUR_DISTANCE = 2
-# A sanity bound for hand-written files; evolved bodies have at most 10 modules.
-MAX_MODULES = 1000
+# Bounds on a body (evolved bodies have at most 10 modules). MAX_MODULES keeps every file
+# format readable: a chain of modules nests two levels per module, and Python's JSON and YAML
+# readers stop at about 490 and 240 modules deep. MAX_HINGES is the simulator's: PyBullet builds
+# at most 128 links in one multibody, the core's and one per hinge.
+MAX_MODULES = 200
+MAX_HINGES = 127
+# Robot and brain files larger than this are refused before they are read.
+MAX_FILE_BYTES = 1 << 20
 
 _MODULE_KEYS = {"type", "rotation", "children"}
 _ROOT_KEYS = _MODULE_KEYS | {"name"}
@@ -55,7 +61,11 @@ class BodyError(ValueError):
     def __init__(self, path: str, message: str) -> None:
         self.path = path
         self.reason = message
-        super().__init__(f"{path or '<root>'}: {message}")
+        shown = path or "<root>"
+        if len(shown) > 120:     # deep in a long chain: the two ends and the depth
+            shown = (f"{shown[:48]}...({shown.count('children.')} levels deep)..."
+                     f"{shown[-48:]}")
+        super().__init__(f"{shown}: {message}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,19 +123,30 @@ class Body:
         return [m for m in self.modules if m.parent == index]
 
     def to_tree(self) -> dict[str, Any]:
-        """The nested description (the file format), with children in face order."""
-
-        def node(m: Module) -> dict[str, Any]:
-            out: dict[str, Any] = {"type": m.type}
+        """The nested description (the file format), with children in face order. Built
+        without recursion, so no body is too deep for it."""
+        nodes: list[dict[str, Any]] = []
+        for m in self.modules:      # breadth-first: a parent comes before its children
+            node: dict[str, Any] = {"type": m.type}
             if m.type != CORE:
-                out["rotation"] = m.rotation
-            out["children"] = {c.face: node(c) for c in self.children(m.index)}
-            return out
+                node["rotation"] = m.rotation
+            node["children"] = {}
+            nodes.append(node)
+            if m.parent >= 0:
+                nodes[m.parent]["children"][m.face] = node
+        for node in nodes:          # children in face order, as the parser reads them
+            order = FACES[node["type"]]
+            node["children"] = dict(sorted(node["children"].items(),
+                                           key=lambda item: order.index(item[0])))
+        return nodes[0]
 
-        return node(self.modules[0])
+    def shape(self) -> tuple[tuple[int, str, str, int], ...]:
+        """The body as (parent, face, type, rotation) per module, breadth-first: two bodies
+        are the same robot exactly when their shapes are equal (names aside)."""
+        return tuple((m.parent, m.face, m.type, m.rotation) for m in self.modules)
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, Body) and self.to_tree() == other.to_tree()
+        return isinstance(other, Body) and self.shape() == other.shape()
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -263,7 +284,11 @@ def parse_body(data: Any, name: str = "") -> Body:
         occupied[cell] = path
         index = len(modules)
         if index >= MAX_MODULES:
-            raise BodyError(path, f"more than {MAX_MODULES} modules")
+            raise BodyError(path, f"more than {MAX_MODULES} modules (the limit of a body)")
+        if mtype == HINGE and sum(1 for m in modules if m.type == HINGE) >= MAX_HINGES:
+            raise BodyError(path, f"more than {MAX_HINGES} hinges (the simulator's limit: "
+                                  f"PyBullet builds at most {MAX_HINGES + 1} links, the core's "
+                                  f"and one per hinge)")
         modules.append(Module(index, mtype, parent, face, rotation, faces, cell, depth, rot))
         queue.extend((child, index, child_face, faces + (child_face,), rot, ancestors)
                      for child_face, child in _children(raw, mtype, faces))
@@ -327,6 +352,12 @@ def read_structured_file(path: str | Path, what: str) -> Any:
     """Load a JSON or YAML file (by extension; JSON is tried first for others)."""
     p = Path(path)
     try:
+        if p.exists() and not p.is_file():
+            raise BodyError("", f"{what} file {p} is not a regular file")
+        size = p.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise BodyError("", f"{what} file {p} is {size} bytes: more than the "
+                                f"{MAX_FILE_BYTES} a {what} file may have")
         text = p.read_text()
     except OSError as exc:
         raise BodyError("", f"cannot read {what} file {p}: {exc.strerror or exc}") from None
@@ -339,11 +370,17 @@ def read_structured_file(path: str | Path, what: str) -> Any:
             return yaml.safe_load(text)
         except yaml.YAMLError as exc:
             raise BodyError("", f"{p}: invalid YAML: {exc}") from None
+        except RecursionError:
+            raise BodyError("", f"{p}: nested too deeply to read (a body has at most "
+                                f"{MAX_MODULES} modules)") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise BodyError("", f"{p}: invalid JSON at line {exc.lineno} column {exc.colno}: "
                             f"{exc.msg}") from None
+    except RecursionError:
+        raise BodyError("", f"{p}: nested too deeply to read (a body has at most "
+                            f"{MAX_MODULES} modules)") from None
 
 
 def load_body(path: str | Path) -> Body:

@@ -23,6 +23,9 @@ STATUS_OK, STATUS_UNSTABLE, STATUS_INVALID = "ok", "unstable", "invalid"
 STATUS_CODES: dict[str, int] = {STATUS_OK: 0, STATUS_UNSTABLE: 1, STATUS_INVALID: 2}
 STATUS_NAMES: dict[int, str] = {code: name for name, code in STATUS_CODES.items()}
 SAMPLE_PERIOD = 0.2
+# The longest trial a runner accepts by default: 1 h simulated (the paper's trials last 50 s;
+# a day-long request would hold a worker for hours and answer nothing else).
+MAX_DURATION = 3600.0
 # Column layout of a path array, as in tol_msgs/PathSample.
 SAMPLE_COLUMNS: tuple[str, str, str, str] = ("t", "x", "y", "heading")
 

@@ -36,11 +36,12 @@ from sensor_msgs.msg import JointState
 from tol_msgs.msg import PathSample, TrialResult
 from tol_msgs.srv import RunTrials
 
-from tol_controller.body import DEFAULT_ROBOT, BodyError, load_body, resolve_robot_file
-from tol_controller.brain import BrainError
+from tol_controller.body import DEFAULT_ROBOT, Body, BodyError, load_body, resolve_robot_file
+from tol_controller.brain import Brain, BrainError
+from tol_controller.checks import require_int, require_number
 from tol_controller.controller import ControllerSettings
 from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
-from tol_sim.outcome import SAMPLE_PERIOD, path_samples, result_fields
+from tol_sim.outcome import MAX_DURATION, SAMPLE_PERIOD, path_samples, result_fields
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
 
@@ -71,13 +72,21 @@ class SimNode(Node):
             steering_exponent=float(p("steering_exponent",
                                       float(ControllerSettings.steering_exponent)).value),
         )
-        self.real_time_factor = float(p("real_time_factor", 1.0).value)
+        self.real_time_factor = require_number(
+            "real_time_factor (0 = as fast as possible)", p("real_time_factor", 1.0).value, 0)
         self.lockstep = bool(p("lockstep", False).value)
         self.live = bool(p("live", True).value)
-        publish_rate = float(p("publish_rate", 40.0).value)
-        if not (math.isfinite(self.real_time_factor) and self.real_time_factor >= 0):
-            raise ValueError(f"real_time_factor must be >= 0 (0 = as fast as possible), got "
-                             f"{self.real_time_factor}")
+        publish_rate = require_number("publish_rate", p("publish_rate", 40.0).value, 0,
+                                      strict=True)
+        # What one run_trials request may ask for (refused up front, with the limit named).
+        self.limits = {
+            "max_duration": require_number(
+                "max_duration", p("max_duration", MAX_DURATION).value, 0, strict=True),
+            "max_brains": require_int("max_brains", p("max_brains", 1000).value, 1),
+            "max_targets": require_int("max_targets", p("max_targets", 100).value, 1),
+            "max_request_seconds": require_number(
+                "max_request_seconds", p("max_request_seconds", 36000.0).value, 0, strict=True),
+        }
         self.physics, self.control = physics, control
         self.steps_per_control = physics.steps_per(control.dt, "the control period")
         if self.lockstep:
@@ -87,7 +96,7 @@ class SimNode(Node):
                 self.steps_per_control, physics.steps_per(SAMPLE_PERIOD, "the sample period"))
         else:
             self.steps_per_publish = physics.steps_per(1.0 / publish_rate, "the publish period")
-        self.runner = TrialRunner(physics, control)
+        self.runner = TrialRunner(physics, control, self.limits["max_duration"])
         self._trial_lock = threading.Lock()
 
         # In lockstep the simulation runs as fast as its controller answers, and every state it
@@ -225,42 +234,73 @@ class SimNode(Node):
                 self.get_logger().error(f"simulation loop stopped: {exc!r}")
 
     # -- fast trials --------------------------------------------------------------------
+    def _checked_request(self, req) -> tuple[Body, list[Brain]]:
+        """The body and brains of a request, everything checked against the limits before any
+        trial runs; BodyError, BrainError or ValueError naming what is wrong."""
+        lim = self.limits
+        if len(req.brains) > lim["max_brains"]:
+            raise ValueError(f"{len(req.brains)} brains: more than max_brains "
+                             f"({lim['max_brains']})")
+        if len(req.targets) > lim["max_targets"]:
+            raise ValueError(f"{len(req.targets)} targets: more than max_targets "
+                             f"({lim['max_targets']})")
+        if not req.brains:
+            raise ValueError("no brains")
+        if not req.targets:
+            raise ValueError("no targets")
+        require_number("duration", req.duration, 0, strict=True, maximum=lim["max_duration"])
+        total = len(req.brains) * len(req.targets) * req.duration
+        if total > lim["max_request_seconds"]:
+            raise ValueError(f"{len(req.brains)} brains x {len(req.targets)} targets x "
+                             f"{req.duration:g} s = {total:g} simulated seconds: more than "
+                             f"max_request_seconds ({lim['max_request_seconds']:g}); split the "
+                             f"request")
+        for k, t in enumerate(req.targets):
+            if not all(math.isfinite(v) for v in (t.x, t.y)):
+                raise ValueError(f"targets[{k}]: must be finite, got ({t.x}, {t.y})")
+        body = body_from_msg(req.body)
+        brains = []
+        for k, msg in enumerate(req.brains):
+            try:
+                brain = brain_from_msg(msg)
+                brain.check_fits(body)
+            except BrainError as exc:
+                raise BrainError(f"brains[{k}]: {exc}") from None
+            brains.append(brain)
+        return body, brains
+
     def on_run_trials(self, request: RunTrials.Request,
                       response: RunTrials.Response) -> RunTrials.Response:
-        """Run every brain toward every target; a malformed request is refused with a reason,
-        never crashes the node."""
+        """Run every brain toward every target. A malformed request is refused with the
+        reason (ok = false); anything else that goes wrong is refused too, naming the error,
+        so no request can stop this node serving the next."""
         req = request.request
         try:
-            body = body_from_msg(req.body)
-            brains = []
-            for k, msg in enumerate(req.brains):
-                try:
-                    brain = brain_from_msg(msg)
-                    brain.check_fits(body)
-                except BrainError as exc:
-                    raise BrainError(f"brains[{k}]: {exc}") from None
-                brains.append(brain)
-            if not brains:
-                raise ValueError("no brains")
-            if not req.targets:
-                raise ValueError("no targets")
-            if not (math.isfinite(req.duration) and req.duration > 0):
-                raise ValueError(f"duration must be a positive number of seconds, got "
-                                 f"{req.duration}")
+            body, brains = self._checked_request(req)
         except (BodyError, BrainError, ValueError) as exc:
-            response.ok, response.error = False, f"request {req.id!r} refused: {exc}"
-            self.get_logger().warning(response.error)
-            return response
+            return self._refuse(response, req.id, str(exc))
         worker = self.get_fully_qualified_name()
         results = []
-        with self._trial_lock:
-            for k, brain in enumerate(brains):
-                for target in req.targets:
-                    out = self.runner.run(body, brain, (target.x, target.y), req.duration)
-                    r = TrialResult(target=target, **result_fields(out, req.id, k, worker))
-                    r.path = [PathSample(**s) for s in path_samples(out.path)]
-                    results.append(r)
+        try:
+            with self._trial_lock:
+                for k, brain in enumerate(brains):
+                    for target in req.targets:
+                        out = self.runner.run(body, brain, (target.x, target.y), req.duration)
+                        r = TrialResult(target=target, **result_fields(out, req.id, k, worker))
+                        r.path = [PathSample(**s) for s in path_samples(out.path)]
+                        results.append(r)
+        except Exception as exc:  # noqa: BLE001 - a request must never take the worker down
+            self.runner.close()   # a fresh world for the next request
+            return self._refuse(response, req.id, f"internal error: {type(exc).__name__}: "
+                                                  f"{exc}")
         response.ok, response.results = True, results
+        return response
+
+    def _refuse(self, response: RunTrials.Response, request_id: str,
+                reason: str) -> RunTrials.Response:
+        response.ok = False
+        response.error = f"request {request_id[:80]!r} refused: {reason}"[:2000]
+        self.get_logger().warning(response.error)
         return response
 
     def shutdown(self) -> None:

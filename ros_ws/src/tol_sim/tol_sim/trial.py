@@ -16,8 +16,10 @@ import numpy as np
 
 from tol_controller.body import Body
 from tol_controller.brain import Brain, BrainError
+from tol_controller.checks import require_number
 from tol_controller.controller import ControllerSettings, TargetedLocomotionController
 from tol_sim.outcome import (
+    MAX_DURATION,
     SAMPLE_PERIOD,
     STATUS_INVALID,
     STATUS_OK,
@@ -45,8 +47,10 @@ class TrialRunner:
     """Runs trials, keeping one World per body so a batch on one body rebuilds cheaply."""
 
     def __init__(self, physics: PhysicsSettings | None = None,
-                 control: ControllerSettings | None = None) -> None:
+                 control: ControllerSettings | None = None,
+                 max_duration: float = MAX_DURATION) -> None:
         self.physics = physics or PhysicsSettings()
+        self.max_duration = require_number("max_duration", max_duration, 0, strict=True)
         self.control = control or ControllerSettings()
         self.schedule = Schedule.of(self.physics, self.control)
         self._world: World | None = None
@@ -66,9 +70,10 @@ class TrialRunner:
         start = time.perf_counter()
         target = (float(target[0]), float(target[1]))
         empty = np.zeros((0, 4))
-        if not (math.isfinite(duration) and duration > 0):
+        if not (math.isfinite(duration) and 0 < duration <= self.max_duration):
             return TrialOutcome(empty, target, STATUS_INVALID,
-                                f"duration must be a positive number of seconds, got {duration}")
+                                f"duration: must be a number of seconds > 0 and <= "
+                                f"{self.max_duration:g} (max_duration), got {duration!r}")
         if not all(math.isfinite(v) for v in target):
             return TrialOutcome(empty, target, STATUS_INVALID, f"target {target} is not finite")
         try:

@@ -20,6 +20,7 @@ from typing import Any
 
 from tol_controller.body import BodyError, brain_file_for, load_body, resolve_robot_file
 from tol_controller.brain import BrainError, load_brain
+from tol_controller.checks import require_number
 from tol_controller.controller import ControllerSettings
 from tol_evolution.run.fitness import (
     TARGET_DIRECTIONS_DEG,
@@ -28,7 +29,7 @@ from tol_evolution.run.fitness import (
     score_path,
     target_point,
 )
-from tol_sim.outcome import TrialOutcome
+from tol_sim.outcome import MAX_DURATION, STATUS_OK, TrialOutcome
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings
 
@@ -102,9 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     directions = list(TARGET_DIRECTIONS_DEG) if args.all_targets else args.target_direction
     try:
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise ValueError(f"--duration must be a positive number of seconds, got "
-                             f"{args.duration}")
+        require_number("--duration", args.duration, 0, strict=True, maximum=MAX_DURATION)
         physics = PhysicsSettings(physics_rate=args.physics_rate,
                                   start_heading=args.start_heading)
         control = ControllerSettings(control_rate=args.control_rate, integrator=args.integrator)
@@ -115,6 +114,12 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(2) from None
     json.dump(result, sys.stdout, indent=args.indent)
     sys.stdout.write("\n")
+    failed = [t for t in result.get("trials", [result]) if t["status"] != STATUS_OK]
+    if failed:     # the JSON says what happened; the exit code says that it did
+        for t in failed:
+            print(f"evaluate: trial toward {t['target_direction']:g} deg: {t['status']}: "
+                  f"{t.get('error', '')}", file=sys.stderr)
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":

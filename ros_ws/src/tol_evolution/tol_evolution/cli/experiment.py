@@ -47,9 +47,20 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """This command's own arguments and the ROS ones (``--ros-args ...`` to the end, as
+    ``ros2 run`` passes them): an unknown option before ``--ros-args`` is an error, not a
+    setting rclpy silently ignores."""
+    if "--ros-args" in argv:
+        k = argv.index("--ros-args")
+        return argv[:k], argv[k:]
+    return argv, []
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = parser()
-    args, ros_args = ap.parse_known_args(argv)
+    own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
+    args = ap.parse_args(own)
     if args.workers < 0:
         ap.error("--workers must be >= 0")
     try:

@@ -46,6 +46,7 @@ from tol_evolution.genome.decode import CHOICES, DEFAULT_GAIT_SCALE, GaitScale
 from tol_evolution.optim.ea import EAParams
 from tol_evolution.optim.revde import RevDEParams
 from tol_evolution.run.fitness import TARGET_DIRECTIONS_DEG, TARGET_DISTANCE, FitnessParams
+from tol_sim.outcome import MAX_DURATION
 
 if TYPE_CHECKING:
     from tol_sim.world import PhysicsSettings
@@ -80,8 +81,8 @@ class TrialParams:
 
     def __post_init__(self) -> None:
         """Validate every field; the ValueError starts with the field's name."""
-        object.__setattr__(self, "duration",
-                           require_number("duration", self.duration, 0, strict=True))
+        object.__setattr__(self, "duration", require_number(
+            "duration", self.duration, 0, strict=True, maximum=MAX_DURATION))
         object.__setattr__(self, "target_distance", require_number(
             "target_distance", self.target_distance, 0, strict=True))
         directions = self.target_directions_deg
@@ -246,7 +247,9 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from None
     if data is None:
-        return {}
+        raise ConfigError(f"{path}: empty; a config file sets at least one key (`base: quick` "
+                          f"alone is the quick preset), it never means the paper preset "
+                          f"by default")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: must be a mapping of sections, got {type(data).__name__}")
     return data

@@ -53,6 +53,8 @@ from tol_evolution.run.scheduler import Backend, Progress, Scheduler
 
 _RNG_LEARN = 1
 RUN_FILE = "run.json"
+# What a run directory holds: the run file, the bag and the spawned workers' logs.
+RUN_ENTRIES = frozenset({RUN_FILE, "bag", "workers"})
 # For crash tests: a run kills itself with SIGKILL right after recording this many new trials,
 # so a test interrupts it at the same point every time (unset or 0: never).
 KILL_AFTER_ENV = "TOL_TEST_KILL_AFTER_TRIALS"
@@ -136,6 +138,14 @@ class EvolutionRun:
     def _prepare(self) -> BagWriter:
         bag = self.out / "bag"
         run_file = self.out / RUN_FILE
+        if self.out.exists() and not self.out.is_dir():
+            raise RunError(f"{self.out} is a file, not a run directory")
+        others = sorted(p.name for p in self.out.iterdir()
+                        if p.name not in RUN_ENTRIES) if self.out.is_dir() else []
+        if others:
+            raise RunError(f"{self.out} holds other files ({', '.join(others[:3])}"
+                           f"{', ...' if len(others) > 3 else ''}), not a run: choose a new or "
+                           f"empty directory")
         existing = bag_files(bag) if bag.is_dir() else []
         if existing and not self.resume:
             raise RunError(f"{self.out} already holds a run: use --resume to continue it or "
