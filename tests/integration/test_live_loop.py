@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -136,4 +137,41 @@ def test_controller_node_holds_neutral_on_stale_pose_and_resumes(ros_domain):
         assert any(abs(q) > 1e-3 for q in commands[-1].position)
         log = ctl.output()
         assert "pose input is stale" in log and "target input is not finite" in log
+        assert ctl.alive()
+
+
+def test_lockstep_controller_survives_stamps_that_jump_forward_and_back(ros_domain):
+    """trigger:=pose answers every control tick; a stamp from the future (t = 1e6) or stamps
+    going back to 0 (a simulator reset) used to freeze the pair for good. A quaternion that is
+    not one holds the neutral pose instead of steering on a garbage heading."""
+    with nodes(ros_domain, ("tol_controller", "controller_node", "--ros-args",
+                            "-p", "trigger:=pose")) as (ctl,), client(ros_domain) as c:
+        commands: list[JointState] = []
+        c.node.create_subscription(JointState, "joint_commands", commands.append, RELIABLE)
+        pub = c.node.create_publisher(Odometry, "odom", RELIABLE)
+
+        def pose_at(t: float, w: float = 1.0, z: float = 0.0) -> list[float]:
+            """Send one pose stamped t; return the positions of the command stamped t."""
+            msg = Odometry()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), round((t % 1) * 1e9)
+            msg.pose.pose.orientation.w, msg.pose.pose.orientation.z = w, z
+
+            before = len(commands)
+
+            def answers() -> list[JointState]:
+                return [m for m in commands[before:]
+                        if abs(stamp_seconds(m.header.stamp) - t) < 1e-6]
+
+            deadline = time.monotonic() + 30.0
+            while not answers():
+                assert time.monotonic() < deadline, f"no command for t = {t} ({ctl.output()})"
+                pub.publish(msg)          # re-sent while waiting, as the simulator does
+                c.spin_for(0.05)
+            return answers()[-1].position.tolist()
+
+        for t in (0.0, 0.125, 0.25, 1e6, 0.375, 0.5, 0.0, 0.125):
+            pose_at(t)
+        assert "a new episode" in ctl.output()
+        assert all(q == 0.0 for q in pose_at(0.25, w=0.0)), "steers on a zero quaternion"
+        assert all(q == 0.0 for q in pose_at(0.375, w=float("inf"))), "steers on inf"
         assert ctl.alive()

@@ -334,7 +334,22 @@ def test_result_is_plain_json():
     text = json.dumps(result, allow_nan=False, sort_keys=True)
     assert json.loads(text) == result
     assert set(result) == {"alpha", "test", "effect_size", "methods", "data", "rq1", "rq2",
-                           "rq3", "best_robots", "claims"}
+                           "rq3", "best_robots", "steerable_bodies", "claims"}
+
+
+@pytest.mark.parametrize(("name", "left", "right"), [("lizard", 3, 3), ("snake", 0, 0)])
+def test_lateral_hinges_are_the_joints_the_policy_slows(name, left, right):
+    from tol_analysis.claims import lateral_hinges, steerable_bodies
+    from tol_controller.body import load_body, resolve_robot_file
+    from tol_evolution.bag.records import body_record
+
+    body = load_body(resolve_robot_file(name))
+    robot = Robot(7, 0, (), 0.1, 0.1, 0.0, 1, {}, body_record(body))
+    assert lateral_hinges(robot) == (left, right)
+    run = make_run(EL, 1)
+    run.robots = {7: robot}
+    assert steerable_bodies({EL: [run]}) == {
+        EL: {"robots": 1, "hinges_on_both_sides": int(min(left, right) >= 1)}}
 
 
 # --- the best robots and the paper's claims ------------------------------------------------

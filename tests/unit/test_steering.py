@@ -14,6 +14,7 @@ from tol_controller.steering import (
     side_of,
     slow_down,
     steering_gains,
+    yaw_from_quaternion,
 )
 
 SIDES = np.array([LEFT, RIGHT, AXIS, LEFT, RIGHT])
@@ -163,3 +164,18 @@ def test_non_finite_pose_raises():
 def test_non_finite_lateral_raises():
     with pytest.raises(ValueError, match="lateral"):
         side_of(math.nan)
+
+
+@pytest.mark.parametrize("q", [(0.0, 0.0, math.inf, 1.0), (0.0, 0.0, 0.0, 0.0),
+                               (math.nan, 0.0, 0.0, 1.0), (0.0, 0.0, 1e-12, 0.0)])
+def test_a_quaternion_that_is_not_one_gives_no_heading(q):
+    assert math.isnan(yaw_from_quaternion(*q))
+
+
+def test_an_unnormalised_quaternion_gives_the_heading_of_its_direction():
+    half = math.radians(30.0) / 2                      # yaw 30 deg about z
+    unit = (0.0, 0.0, math.sin(half), math.cos(half))
+    assert yaw_from_quaternion(*unit) == pytest.approx(math.radians(30.0))
+    for scale in (1e-6, 3.0, 1e200):
+        assert yaw_from_quaternion(*(scale * v for v in unit)) == pytest.approx(
+            math.radians(30.0))

@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from tol_analysis.runs import RunData
+from tol_analysis.runs import Robot, RunData
 from tol_analysis.stat_tools import (
     ALPHA,
     EL,
@@ -26,6 +26,7 @@ from tol_analysis.stat_tools import (
     ordered_modes,
     used_runs,
 )
+from tol_controller.steering import LEFT, RIGHT
 from tol_evolution.run.fitness import FitnessParams, score_path
 
 # RQ2 in the paper (figure "6 traits", fitness landscapes): with learning, more branching,
@@ -35,6 +36,25 @@ PAPER_RQ2 = {"branching": +1, "limbs": +1, "symmetry": +1, "bricks": +1}
 
 def _fitness_params(r: RunData) -> FitnessParams:
     return FitnessParams(**r.config.get("fitness", {}))
+
+
+def lateral_hinges(robot: Robot) -> tuple[int, int]:
+    """Hinges left and right of the robot's forward axis: the joints the steering policy
+    slows to turn (a body without hinges on both sides cannot be steered both ways)."""
+    if not robot.body.get("modules"):
+        return 0, 0                  # no body recorded (an analysis of hand-made records)
+    sides = [j.side for j in robot.to_body().joints]
+    return sides.count(LEFT), sides.count(RIGHT)
+
+
+def steerable_bodies(groups: dict[str, list[RunData]]) -> dict:
+    """Per method: robots built and how many had hinges on both sides of the forward axis."""
+    out = {}
+    for mode in ordered_modes(groups):
+        robots = [rb for r in used_runs(groups[mode]) for rb in r.robots.values()]
+        both = sum(1 for rb in robots if min(lateral_hinges(rb)) >= 1)
+        out[mode] = {"robots": len(robots), "hinges_on_both_sides": both}
+    return out
 
 
 def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
@@ -55,7 +75,9 @@ def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
                 betas.append(score.beta)
                 disp.append(score.gamma)
                 speeds.append(100.0 * score.gamma / path[-1, 0])
+            left, right = lateral_hinges(rb)
             out.append({"mode": mode, "seed": r.seed, "robot": rb.id, "fitness": rb.fitness,
+                        "hinges_left": left, "hinges_right": right,
                         "directions_deg": [math.degrees(d) for d, _ in rb.best_trials],
                         "beta": betas, "displacement": mean_or_none(disp),
                         "speed_cm_s": mean_or_none(speeds),

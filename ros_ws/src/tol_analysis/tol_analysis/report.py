@@ -288,12 +288,22 @@ def claims_section(stats: dict) -> list[str]:
         out += ["### The best robot of every run: does it steer?", "",
                 "Progress beta toward each target of the best robot of the last generation "
                 "(its best brain); it steers when beta > 0 toward every target. Speed = "
-                "displacement / trial time, mean over the targets.", "",
-                *table(["Method", "Seed", "Robot", "Fitness", "Speed (cm/s)", *heads,
-                        "Steers?"],
+                "displacement / trial time, mean over the targets. Hinges L/R: hinges left and "
+                "right of the forward axis, the joints the steering policy slows to turn.", "",
+                *table(["Method", "Seed", "Robot", "Fitness", "Speed (cm/s)", "Hinges L/R",
+                        *heads, "Steers?"],
                        [[_label(b["mode"]), b["seed"], b["robot"], b["fitness"],
-                         b["speed_cm_s"], *b["beta"], "yes" if b["steers"] else "no"]
+                         b["speed_cm_s"], f"{b['hinges_left']}/{b['hinges_right']}",
+                         *b["beta"], "yes" if b["steers"] else "no"]
                         for b in bests]), ""]
+    steerable = stats.get("steerable_bodies", {})
+    if steerable:
+        counts = "; ".join(
+            f"{_label(m)}: {v['hinges_on_both_sides']} of {v['robots']} "
+            f"({fmt(100 * v['hinges_on_both_sides'] / v['robots']) if v['robots'] else 'n/a'} %)"
+            for m, v in steerable.items())
+        out += [f"Robots built with hinges on both sides of the forward axis (only those can be "
+                f"steered toward targets on either side): {counts}.", ""]
     return out
 
 

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 
-from tol_analysis.claims import best_robots, paper_claims
+from tol_analysis.claims import best_robots, paper_claims, steerable_bodies
 from tol_analysis.runs import DESCRIPTORS, MODE_LABELS, RunData
 from tol_analysis.stat_tools import (
     ALPHA,
@@ -438,5 +438,6 @@ def research_questions(groups: dict[str, list[RunData]]) -> dict:
            "data": data_summary(groups), "rq1": rq1(groups), "rq2": rq2(groups),
            "rq3": rq3(groups)}
     out["best_robots"] = best_robots(groups)
+    out["steerable_bodies"] = steerable_bodies(groups)
     out["claims"] = paper_claims(groups, out)
     return jsonable(out)

@@ -35,11 +35,13 @@ from tol_controller.body import (
     resolve_robot_file,
 )
 from tol_controller.brain import BrainError, load_brain
+from tol_controller.checks import require_number
 from tol_controller.controller import (
     ControllerSettings,
     ControlStatus,
     TargetedLocomotionController,
 )
+from tol_controller.lockstep import LockstepTicks, Tick
 from tol_controller.messages import stamp, stamp_seconds
 from tol_controller.steering import yaw_from_quaternion
 
@@ -69,6 +71,7 @@ class ControllerNode(Node):
                              f"{pose_source!r}")
         if len(target) != 2:
             raise ValueError(f"parameter target must be [x, y], got {target}")
+        target = [require_number(f"target[{k}]", v) for k, v in enumerate(target)]
 
         body_path = resolve_robot_file(robot)
         brain_path = brain_param or str(brain_file_for(body_path))
@@ -81,8 +84,8 @@ class ControllerNode(Node):
         self.pose: tuple[float, float, float] | None = None
         self.pose_time: float | None = None
         self.status = ControlStatus.NO_POSE
-        self._next_tick: float | None = None
-        self._last: tuple[float, list[float]] | None = None
+        self.ticks = LockstepTicks(settings.dt)
+        self._last: list[float] | None = None
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.create_publisher(JointState, "joint_commands", reliable)
@@ -120,19 +123,23 @@ class ControllerNode(Node):
             self._on_pose_tick(stamp_seconds(header_stamp))
 
     def _on_pose_tick(self, t: float) -> None:
-        """One command per control tick of the pose stamps; a repeated stamp (the simulator
-        re-sending while it waits) gets the same command again."""
-        if self._last is not None and abs(self._last[0] - t) < 1e-9:
-            self._publish(t, self._last[1])
+        """One command per control tick of the pose stamps (tol_controller.lockstep): a
+        repeated stamp gets the same command again; stamps that go back start a new episode."""
+        tick = self.ticks.on_stamp(t)
+        if tick is Tick.SKIP:
             return
-        if self._next_tick is not None and t < self._next_tick - 1e-9:
+        if tick is Tick.REPEAT and self._last is not None:
+            self._publish(t, self._last)
             return
+        if tick is Tick.RESTART:
+            self.get_logger().warning(f"pose stamps went back to t = {t:.3f} s: a new episode, "
+                                      f"the CPG starts again")
+            self.controller.reset()
         cmd = self.controller.command(self.pose, self.target, now=t, pose_time=t,
                                       target_time=None)
         self._report(cmd.status)
-        self._next_tick = t + self.controller.settings.dt
-        self._last = (t, cmd.positions.tolist())
-        self._publish(t, self._last[1])
+        self._last = cmd.positions.tolist()
+        self._publish(t, self._last)
 
     def on_timer(self) -> None:
         now = self._now()

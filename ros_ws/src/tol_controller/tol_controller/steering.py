@@ -98,5 +98,17 @@ def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
     """Heading of a body's forward (x) axis in the world plane, from an xyzw quaternion.
 
     The simulator and the live controller both use this, so a pose sent over ROS gives the
-    controller exactly the heading the fast trial computes."""
+    controller exactly the heading the fast trial computes. A quaternion that is not one --
+    a non-finite component, or a norm of (nearly) zero -- gives NaN, which the controller
+    treats as a bad pose (it holds the neutral pose); one that is not normalised is normalised
+    first (components of 1e200 would overflow the products below). The simulator's
+    quaternions are unit to rounding and are used as they are, so its headings do not change.
+    """
+    if not all(math.isfinite(v) for v in (x, y, z, w)):
+        return math.nan
+    norm = math.hypot(x, y, z, w)
+    if not norm > 1e-9 or not math.isfinite(norm):
+        return math.nan
+    if abs(norm - 1.0) > 1e-9:
+        x, y, z, w = x / norm, y / norm, z / norm, w / norm
     return math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
