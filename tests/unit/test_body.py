@@ -23,6 +23,7 @@ from tol_controller.body import (
     parse_body,
     resolve_robot_file,
     robots_dir,
+    tree_from_modules,
 )
 from tol_controller.steering import AXIS, LEFT, RIGHT
 
@@ -689,3 +690,12 @@ def test_shipped_gecko_has_front_legs_that_swing_and_hind_legs_that_lift():
     # Manhattan distance <= 2: left-right (2), left-back_right (1), right-back_left (1),
     # back_left-back_right (2); left-back_left and right-back_right are 3 apart.
     assert body.pairs == ((0, 1), (0, 3), (1, 2), (2, 3))
+
+
+def test_a_rotated_core_in_a_flattened_body_is_refused_not_dropped():
+    modules = [{"parent": -1, "face": "", "type": "core", "rotation": 90},
+               {"parent": 0, "face": "front", "type": "brick", "rotation": 0}]
+    with pytest.raises(BodyError, match="the core cannot be rotated"):
+        parse_body(tree_from_modules(modules))
+    modules[0]["rotation"] = 0
+    assert len(parse_body(tree_from_modules(modules)).modules) == 2

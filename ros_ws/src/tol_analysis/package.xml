@@ -13,9 +13,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- Reading bags needs mcap and mcap-ros2-support (through tol_evolution's bag reader),
-       pinned in requirements.txt and installed from PyPI by scripts/setup: no rosdep key for
-       them is verified, and an unresolvable key would break `rosdep install`. -->
+  <!-- From PyPI: the keys are defined in packaging/rosdep.yaml (README, "On a stock ROS 2"). -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <!-- Only to render robot pictures (the analysis without robot pictures skips it). -->
+  <exec_depend>python3-pybullet-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

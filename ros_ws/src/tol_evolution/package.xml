@@ -16,13 +16,15 @@
   <exec_depend>python3-sklearn</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <!-- The bag writer and reader need mcap and mcap-ros2-support, CMA-ES example brains cma:
-       pinned in requirements.txt and installed from PyPI by scripts/setup (no rosdep key for
-       them is verified, and an unresolvable key would break `rosdep install`). -->
+  <!-- From PyPI: the keys are defined in packaging/rosdep.yaml (README, "On a stock ROS 2"). -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

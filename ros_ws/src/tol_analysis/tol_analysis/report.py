@@ -304,6 +304,13 @@ def claims_section(stats: dict) -> list[str]:
             for m, v in steerable.items())
         out += [f"Robots built with hinges on both sides of the forward axis (only those can be "
                 f"steered toward targets on either side): {counts}.", ""]
+        el_best = [b for b in bests if b["mode"] == EL]
+        if el_best and not any(b["steers"] for b in el_best):
+            out += [f"None of the {len(el_best)} best Evolution + Learning robots steers. A "
+                    f"body without hinges on both sides walks one path whatever the target, "
+                    f"and at small scale evolution rarely builds one the policy can turn; "
+                    f"docs/analysis.md (\"Why the main job's robots do not steer\") measures "
+                    f"how much larger a run must be.", ""]
     return out
 
 

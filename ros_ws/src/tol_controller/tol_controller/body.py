@@ -333,6 +333,9 @@ def tree_from_modules(modules: Sequence[Mapping[str, Any] | Any]) -> dict[str, A
         if k == 0:
             if parent != -1 or node["type"] != CORE:
                 raise BodyError(where, "modules[0] must be the core with parent -1")
+            rotation = m.get("rotation", 0) if isinstance(m, Mapping) else m.rotation
+            if int(rotation) != 0:     # kept, so parse_body refuses it (it was dropped here)
+                node["rotation"] = int(rotation)
         else:
             node["rotation"] = int(get(m, "rotation"))
             if not 0 <= parent < k:
