@@ -27,9 +27,6 @@ INITIAL_STATE: float = math.sqrt(2) / 2
 INTEGRATORS = ("rk4", "euler", "exact")
 
 
-_finite_vector = require_finite_vector
-
-
 def _checked_pairs(pairs: Sequence[tuple[int, int]], n: int) -> list[tuple[int, int]]:
     """Validate neighbour pairs: integer (i, j) with 0 <= i < j < n and no duplicates."""
     checked: list[tuple[int, int]] = []
@@ -60,8 +57,8 @@ def system_matrix(
     For a pair (i, j) with weight c, x_i feeds dx_j with +c and x_j feeds dx_i with -c, so M
     is antisymmetric. Inputs are validated as in ``CpgNetwork``.
     """
-    w = _finite_vector("internal", internal)
-    c = _finite_vector("coupling", coupling)
+    w = require_finite_vector("internal", internal)
+    c = require_finite_vector("coupling", coupling)
     n = w.size
     checked = _checked_pairs(pairs, n)
     if c.size != len(checked):

@@ -19,14 +19,6 @@ DEFAULT_EXPONENT = 7
 _VALID_SIDES = (LEFT, RIGHT, AXIS)
 
 
-def _check_theta(theta: float) -> float:
-    return require_number("theta", theta)
-
-
-def _check_exponent(exponent: float) -> float:
-    return require_number("exponent", exponent, 0)
-
-
 def heading_error(x: float, y: float, heading: float, target_x: float, target_y: float) -> float:
     """theta in [-pi, pi]: signed angle from the target bearing to the robot's forward axis.
 
@@ -50,8 +42,8 @@ def slow_down(theta: float, exponent: float = DEFAULT_EXPONENT) -> float:
 
     |theta| is clipped to pi so a slightly out-of-range angle cannot give a negative base.
     """
-    theta = _check_theta(theta)
-    exponent = _check_exponent(exponent)
+    theta = require_number("theta", theta)
+    exponent = require_number("exponent", exponent, 0)
     base = (math.pi - min(abs(theta), math.pi)) / math.pi
     return base**exponent
 

@@ -38,7 +38,6 @@ TARGET_DISTANCE: float = 10.0
 SAMPLE_COLUMNS: tuple[str, str, str, str] = ("t", "x", "y", "heading")
 
 
-_finite = require_number
 
 @dataclass(frozen=True)
 class FitnessParams:
@@ -81,8 +80,8 @@ class TargetScore:
 
 def target_point(direction_rad: float, distance: float = TARGET_DISTANCE) -> tuple[float, float]:
     """(x, y) of the target at ``distance`` metres from the origin in ``direction_rad``."""
-    angle = _finite("direction_rad", direction_rad)
-    radius = _finite("distance", distance)
+    angle = require_number("direction_rad", direction_rad)
+    radius = require_number("distance", distance)
     return (radius * math.cos(angle), radius * math.sin(angle))
 
 
@@ -122,9 +121,9 @@ def deviation_angle(delta: float, target_direction: float) -> float:
     Same as the paper's 2 pi - |delta - TD| for |delta - TD| > pi, but it also holds when the
     two angles differ by more than 3 pi (e.g. a target direction given as 600 degrees).
     """
-    difference = math.fmod(
-        abs(_finite("delta", delta) - _finite("target_direction", target_direction)), 2.0 * math.pi
-    )
+    delta = require_number("delta", delta)
+    target_direction = require_number("target_direction", target_direction)
+    difference = math.fmod(abs(delta - target_direction), 2.0 * math.pi)
     return min(difference, 2.0 * math.pi - difference)
 
 
@@ -140,7 +139,7 @@ def score_path(
     still (gamma = 0, where theta, beta and alpha are defined as 0).
     """
     path = _checked_path(xy)
-    direction = _finite("target_direction", target_direction)
+    direction = require_number("target_direction", target_direction)
     dx, dy = path[-1] - path[0]
     gamma = float(math.hypot(dx, dy))
     length = path_length(path)
