@@ -9,14 +9,18 @@ give non-zero fitness and the comparisons below compare something.
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tol_evolution.bag.integrity import scan
 from tol_evolution.bag.reader import read_run
-from tol_evolution.bag.recorder import bag_files, is_complete, read_records
+from tol_evolution.bag.recorder import BagError, bag_files, is_complete
 from tol_evolution.genome import cppn, decode
 from tol_evolution.run.config import config_to_dict, load_config
 from tol_evolution.run.evolution import EvolutionRun, Genomes, RunError
@@ -192,8 +196,8 @@ def test_resuming_a_finished_run_replays_every_trial_and_records_none(learning_r
     assert len(after.individuals) == len(before.individuals)
     assert len(after.generations) == len(before.generations)
     assert [e.kind for e in after.events] == [e.kind for e in before.events] + ["resumed"]
-    _, channels, messages = read_records(out / "bag" / "bag_1.mcap")
-    assert [channels[m.channel_id].topic for m in messages] == ["/events"]
+    s = scan(out / "bag" / "bag_1.mcap")
+    assert [s.channels[m.channel_id].topic for _, m in s.messages] == ["/events"]
 
 
 def test_a_stopped_run_resumed_ends_where_an_uninterrupted_one_would(learning_run, tmp_path):
@@ -283,3 +287,67 @@ def test_evolution_only_assesses_each_inherited_brain_once(tmp_path):
         assert tuple(ind.best_weights) == tuple(ind.inherited_weights)
     assert {t.phase for t in run.trials} == {"inherited"}
     assert summary["evaluations"] == ROBOTS and summary["trials"] == ROBOTS * N_TARGETS
+
+
+# --- damaged bags and two processes on one run -----------------------------------------------
+
+def test_resume_on_a_damaged_bag_keeps_what_the_crcs_prove_and_ends_identical(learning_run,
+                                                                              tmp_path):
+    src, summary = learning_run
+    out = copy_run(src, tmp_path / "run")
+    path = out / "bag" / "bag_0.mcap"
+    data = bytearray(path.read_bytes())
+    first_chunk = scan(path).messages[0][0]
+    data[first_chunk + 300:first_chunk + 340] = bytes(40)     # the first chunk: /config too
+    path.write_bytes(bytes(data))
+    with pytest.raises(BagError, match=r"bag_0.mcap is damaged .*byte \d+"):
+        read_run(out)
+    lines: list[str] = []
+    resumed = EvolutionRun(CFG, "evolution_learning", 1, out, InProcessBackend(TrialRunner()),
+                           resume=True, log=lines.append).run()
+    assert any("damaged chunk(s) dropped" in line and "bag_0.mcap.damaged" in line
+               for line in lines), lines
+    assert 0 < resumed["trials_replayed"] < summary["trials"]
+    for key in ("robots_built", "evaluations", "trials", "best_id", "best_fitness",
+                "population"):
+        assert resumed[key] == summary[key], key
+    whole, reference = read_run(out), read_run(src)
+    assert whole.config == reference.config
+    assert sorted(individuals(whole)) == sorted(individuals(reference))
+    assert trials(whole) == trials(reference)
+    assert "damaged" in whole.events[-1].detail and whole.events[-1].kind == "resumed"
+    assert (out / "bag" / "bag_0.mcap.damaged").exists()
+
+
+def test_a_bag_that_cannot_be_repaired_stops_the_resume_with_the_reason(learning_run,
+                                                                        tmp_path):
+    src, _ = learning_run
+    out = copy_run(src, tmp_path / "run")
+    path = out / "bag" / "bag_0.mcap"
+    path.write_bytes(b"not a bag at all" + path.read_bytes()[16:])
+    with pytest.raises(RunError, match="cannot be repaired: not an MCAP file"):
+        run_once(out, resume=True)
+
+
+def test_a_run_directory_is_held_by_the_process_writing_it(learning_run, tmp_path):
+    """A second process (a --resume while the run still goes) is refused, naming the holder;
+    once the holder is gone (even killed) the run can be resumed."""
+    src, summary = learning_run
+    out = copy_run(src, tmp_path / "run")
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import fcntl, sys, time; f = open(sys.argv[1], 'a+'); "
+         "fcntl.flock(f, fcntl.LOCK_EX); f.truncate(0); "
+         "f.write('process 4242 on elsewhere'); f.flush(); "
+         "print('held', flush=True); time.sleep(60)", str(out / "run.lock")],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(RunError, match="in use by process 4242 on elsewhere"):
+            run_once(out, resume=True)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert run_once(out, resume=True)["best_fitness"] == summary["best_fitness"]
+    lock = (out / "run.lock").read_text()
+    assert lock.startswith(f"process {os.getpid()} ")

@@ -19,6 +19,7 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
 from tol_evolution.bag import recorder
+from tol_evolution.bag.integrity import scan
 from tol_evolution.bag.reader import read_run
 from tol_evolution.bag.recorder import (
     BagError,
@@ -26,7 +27,6 @@ from tol_evolution.bag.recorder import (
     bag_files,
     is_complete,
     message_definition,
-    read_records,
     repair,
     write_metadata,
 )
@@ -338,9 +338,9 @@ def cut_copy(data: bytes, size: int, bag_dir: Path) -> Path:
 
 
 def message_records(path: Path) -> list[tuple]:
-    _, channels, messages = read_records(path)
-    return [(channels[m.channel_id].topic, m.sequence, m.log_time, m.publish_time, m.data)
-            for m in messages]
+    s = scan(path)
+    return [(s.channels[m.channel_id].topic, m.sequence, m.log_time, m.publish_time, m.data)
+            for _, m in s.messages]
 
 
 @pytest.mark.parametrize("fraction", [0.3, 0.6, 0.9, 0.999])
@@ -361,7 +361,7 @@ def test_cut_file_reads_complete_chunks_and_repair_keeps_exactly_them(long_bag, 
     assert run.config == {"a": 1}
     before = message_records(path)
 
-    assert repair(path) == len(before) == n + 1
+    assert repair(path).kept == len(before) == n + 1
     assert is_complete(path)
     assert message_records(path) == before
     repaired = read_run(path.parent)
@@ -383,7 +383,7 @@ def test_file_cut_before_its_first_chunk_reads_empty_and_repairs(long_bag, tmp_p
     path = cut_copy(data, size, tmp_path / "bag")
     run = read_run(path.parent)
     assert run.partial and run.trials == [] and run.config == {}
-    assert repair(path) == 0
+    assert repair(path).kept == 0
     assert is_complete(path)
     assert read_run(path.parent).trials == []
     assert rosbags_messages(path) == []
@@ -393,7 +393,7 @@ def test_repair_leaves_a_complete_file_byte_identical(long_bag, tmp_path):
     data, _ = long_bag
     path = cut_copy(data, len(data), tmp_path / "bag")
     assert is_complete(path)
-    assert repair(path) == -1
+    assert repair(path) is None
     assert path.read_bytes() == data
     assert not list(path.parent.glob("*.repair"))
 
@@ -402,7 +402,7 @@ def test_metadata_can_be_rewritten_after_a_killed_session_is_repaired(long_bag, 
     # A resumed run: session 0 was killed, repaired, then session 1 closes normally.
     data, _ = long_bag
     path = cut_copy(data, len(data) // 2, tmp_path / "bag")
-    kept = repair(path)
+    kept = repair(path).kept
     write_bag(path.parent, [("/events", {"kind": "resumed"})], index=1)
     info = yaml.safe_load((path.parent / "metadata.yaml").read_text())
     info = info["rosbag2_bagfile_information"]
@@ -410,3 +410,113 @@ def test_metadata_can_be_rewritten_after_a_killed_session_is_repaired(long_bag, 
     assert info["message_count"] == kept + 1
     assert len(rosbags_messages(path.parent)) == kept + 1
 
+
+
+# --- damaged files: every CRC checked, never a wrong value --------------------------------
+
+def damaged_copy(data: bytes, bag_dir: Path, at: int, n: int = 100, seed: int = 0) -> Path:
+    """A copy with ``n`` random bytes written over it from offset ``at``."""
+    rng = np.random.default_rng(seed)
+    junk = rng.integers(0, 256, n, dtype=np.uint8).tobytes()
+    return cut_copy(data[:at] + junk + data[at + n:], len(data), bag_dir)
+
+
+def chunk_offsets(data: bytes, tmp: Path) -> list[int]:
+    path = cut_copy(data, len(data), tmp)
+    with open(path, "rb") as f:
+        return [c.chunk_start_offset for c in make_reader(f).get_summary().chunk_indexes]
+
+
+def test_a_damaged_chunk_is_caught_by_its_crc_and_repair_keeps_every_other_chunk(long_bag,
+                                                                                 tmp_path):
+    data, trials = long_bag
+    offsets = chunk_offsets(data, tmp_path / "probe")
+    at = offsets[3] + 200                      # inside chunk 3's compressed records
+    path = damaged_copy(data, tmp_path / "bag", at)
+    s = scan(path)
+    assert [d.offset for d in s.damage] == [offsets[3]]
+    assert "chunk fails its check" in s.damage[0].reason
+    with pytest.raises(BagError) as err:
+        read_run(path.parent)
+    assert str(path) in str(err.value) and f"byte {offsets[3]}" in str(err.value)
+
+    note = repair(path)
+    assert note.chunks_dropped == 1 and note.backup.name == "bag_0.mcap.damaged"
+    assert note.backup.read_bytes() != data and len(note.backup.read_bytes()) == len(data)
+    assert f"byte {offsets[3]}" in str(note) and "bag_0.mcap.damaged" in str(note)
+    assert scan(path).sound
+    run = read_run(path.parent)
+    kept = {t.robot_id: t for t in run.trials}
+    assert 0 < N_TRIALS - len(kept) < 40          # one chunk of trials is gone, no more
+    for t in trials:
+        if t["robot_id"] in kept:
+            assert_fields_equal(t, kept[t["robot_id"]], "kept trial")
+    assert run.config == {"a": 1}
+
+
+@pytest.mark.parametrize("where", ["summary", "footer_crc"])
+def test_damage_outside_the_chunks_is_caught_and_repair_keeps_every_message(long_bag,
+                                                                          tmp_path, where):
+    data, trials = long_bag
+    footer = len(data) - 8 - (1 + 8 + 20)
+    at = {"summary": footer - 300, "footer_crc": footer + 1 + 8 + 16}[where]
+    path = damaged_copy(data, tmp_path / "bag", at, n=4)
+    s = scan(path)
+    assert any("summary section's CRC" in d.reason for d in s.damage)
+    assert len(s.messages) == N_TRIALS + 1
+    with pytest.raises(BagError, match="summary section's CRC"):
+        read_run(path.parent)
+    assert repair(path).kept == N_TRIALS + 1
+    run = read_run(path.parent)
+    for expected, got in zip(trials, run.trials, strict=True):
+        assert_fields_equal(expected, got, "trial")
+
+
+def test_a_file_that_is_not_mcap_is_refused_by_reader_and_repair_alike(long_bag, tmp_path):
+    data, _ = long_bag
+    path = damaged_copy(data, tmp_path / "bag", 0, n=8)
+    with pytest.raises(BagError, match="not an MCAP file"):
+        read_run(path.parent)
+    with pytest.raises(BagError, match="cannot be repaired"):
+        repair(path)
+    assert path.read_bytes()[8:] == data[8:]      # left as it was
+
+
+def test_fuzz_corrupted_bags_never_give_a_wrong_value(long_bag, tmp_path):
+    """Seeded: 100 bytes of junk at 40 places (chunks, indexes, summary, footer). The reader
+    either raises one clear BagError (the file and a byte offset) or returns exactly what
+    was written; repair keeps only messages that were written, in order."""
+    data, trials = long_bag
+    rng = np.random.default_rng(2026)
+    places = sorted(rng.integers(0, len(data) - 100, 40).tolist())
+    counts = {"cases": 0, "refused": 0, "read_whole": 0, "repaired": 0, "unrepairable": 0}
+    written = trials
+    for k, at in enumerate(places):
+        path = damaged_copy(data, tmp_path / f"bag{k}", int(at), seed=k)
+        counts["cases"] += 1
+        try:
+            run = read_run(path.parent)
+        except BagError as exc:
+            counts["refused"] += 1
+            assert str(path) in str(exc) and ("byte" in str(exc)), str(exc)
+            assert len(str(exc)) < 600
+        else:
+            counts["read_whole"] += 1
+            assert len(run.trials) == N_TRIALS
+            for expected, got in zip(written, run.trials):
+                assert_fields_equal(expected, got, "trial")
+        try:
+            note = repair(path)
+        except BagError as exc:
+            counts["unrepairable"] += 1
+            assert "cannot be repaired" in str(exc)
+            continue
+        counts["repaired"] += note is not None
+        run = read_run(path.parent)
+        by_id = {t["robot_id"]: t for t in written}
+        ids = [t.robot_id for t in run.trials]
+        assert ids == sorted(ids, reverse=True)      # in the order written
+        for got in run.trials:
+            assert_fields_equal(by_id[got.robot_id], got, "repaired trial")
+    print(f"fuzz bags: {counts}")
+    assert counts["refused"] > 30 and counts["unrepairable"] == 0

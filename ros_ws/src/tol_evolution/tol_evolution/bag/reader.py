@@ -7,7 +7,8 @@
 Decoding uses mcap_ros2's decoder from the schema text stored in the bag, so it needs neither
 rclpy nor the tol_msgs package: a bag copied to a laptop reads anywhere. Messages come back
 as objects with the fields of their .msg definitions. A file cut short (a run killed before it
-closed its bag) is read up to the cut, and ``partial`` says so.
+closed its bag) is read up to the cut, and ``partial`` says so. Every CRC is checked: a
+damaged bag raises BagError (the file, the byte offset, what is wrong), never wrong values.
 """
 
 from __future__ import annotations
@@ -17,10 +18,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from tol_evolution.bag.recorder import BagError, bag_files, is_complete, read_records
+from tol_evolution.bag.integrity import Scan, scan
+from tol_evolution.bag.recorder import BagError, bag_files
 from tol_evolution.bag.records import trial_key_of
 from tol_evolution.run.assessment import TrialKey
 
@@ -50,37 +51,53 @@ def bag_dir_of(path: str | Path) -> Path:
     return p
 
 
-def _messages(path: Path):
-    """(topic, decoded message) of every message in a file, also one cut short."""
+def _damaged(path: Path, what: str) -> BagError:
+    return BagError(f"{path} is damaged ({what}): its records cannot be trusted. "
+                    f"`experiment --resume --out RUN_DIR` keeps what the CRCs prove good and "
+                    f"runs the rest again")
+
+
+def _messages(path: Path, s: Scan):
+    """(topic, decoded message) of every message of a scanned file; BagError (file and byte
+    offset) for one that does not decode."""
     factory = DecoderFactory()
-    if is_complete(path):
-        with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[factory])
-            for _, channel, _, decoded in reader.iter_decoded_messages(log_time_order=False):
-                yield channel.topic, decoded
-        return
-    schemas, channels, messages = read_records(path)
     decoders: dict[int, Any] = {}
-    for m in messages:
-        channel = channels.get(m.channel_id)
-        if channel is None or channel.schema_id not in schemas:
-            continue
-        dec = decoders.get(m.channel_id)
-        if dec is None:
-            dec = decoders[m.channel_id] = factory.decoder_for("cdr", schemas[channel.schema_id])
-        yield channel.topic, dec(m.data)
+    for offset, m in s.messages:
+        channel = s.channels.get(m.channel_id)
+        if channel is None or channel.schema_id not in s.schemas:
+            raise _damaged(path, f"byte {offset}: a message on channel {m.channel_id}, which "
+                                 f"has no definition in the file")
+        try:
+            dec = decoders.get(m.channel_id)
+            if dec is None:
+                dec = decoders[m.channel_id] = factory.decoder_for(
+                    channel.message_encoding, s.schemas[channel.schema_id])
+            if dec is None:
+                raise ValueError(f"no decoder for encoding {channel.message_encoding!r}")
+            yield channel.topic, dec(m.data)
+        except Exception as exc:  # noqa: BLE001 - any decoding failure: one clear error
+            raise _damaged(path, f"byte {offset}: a {channel.topic} message does not decode: "
+                                 f"{type(exc).__name__}") from None
 
 
 def read_run(path: str | Path) -> RunRecords:
-    """All records of a run, in the order they were written (file by file)."""
+    """All records of a run, in the order they were written (file by file). Every CRC is
+    checked (bag/integrity.py): a damaged file raises BagError naming the file and the byte
+    offset; a file cut short is read up to the cut (``partial``)."""
     bag = bag_dir_of(path)
     run = RunRecords(bag)
     for f in bag_files(bag):
-        if not is_complete(f):
+        s = scan(f)
+        if s.damage:
+            raise _damaged(f, s.summary())
+        if s.cut_at is not None:
             run.partial = True
-        for topic, msg in _messages(f):
+        for topic, msg in _messages(f, s):
             if topic == "/config":
-                run.config = json.loads(msg.data)
+                try:
+                    run.config = json.loads(msg.data)
+                except ValueError as exc:
+                    raise _damaged(f, f"its /config is not JSON: {exc}") from None
             elif topic == "/trials":
                 run.trials.append(msg)
             elif topic == "/individuals":

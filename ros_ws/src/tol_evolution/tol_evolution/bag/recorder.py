@@ -9,8 +9,9 @@ appended the rosbag2 way (a line of 80 ``=``, ``MSG: pkg/Type``, the text); mess
 CDR (mcap_ros2's encoder: rclpy's serializer pads payloads, which rosbags refuses); channels
 carry ``offered_qos_profiles`` and ``topic_type_hash`` metadata; a ``rosbag2`` metadata record
 closes the file. Chunks are small and flushed as soon as they are complete, so a run killed at
-any moment loses at most the chunk in progress; ``repair`` turns a file cut short into a valid
-one.
+any moment loses at most the chunk in progress. Chunks, the data section and the summary carry
+CRCs; ``repair`` turns a file cut short or damaged into a sound one holding every message the
+CRCs prove good (bag/integrity.py).
 """
 
 from __future__ import annotations
@@ -24,11 +25,11 @@ from typing import Any
 
 import yaml
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_ros2._dynamic import serialize_dynamic
+
+from tol_evolution.bag.integrity import scan
 
 TOPICS: dict[str, str] = {
     "/config": "std_msgs/msg/String",
@@ -140,7 +141,7 @@ class BagWriter:
             raise BagError(f"{self.path} exists already: a bag file is never overwritten")
         self._file = open(self.path, "xb")  # noqa: SIM115 - closed in close()
         self._writer = McapWriter(self._file, chunk_size=CHUNK_SIZE,
-                                  compression=CompressionType.ZSTD)
+                                  compression=CompressionType.ZSTD, enable_data_crcs=True)
         self._writer.start(profile="ros2", library="tol_evolution recorder (mcap)")
         self._topics: dict[str, _Topic] = {}
         self.start_ns: int | None = None
@@ -254,56 +255,73 @@ def write_metadata(bag_dir: str | Path) -> None:
 
 
 def is_complete(path: str | Path) -> bool:
-    try:
-        _summary_info(Path(path))
-        return True
-    except Exception:  # noqa: BLE001 - any failure to read the summary means "not complete"
-        return False
+    """Whether a file is whole and sound: every record there and every CRC right."""
+    return scan(path).sound
 
 
-def read_records(path: str | Path) -> tuple[dict[int, Schema], dict[int, Channel], list[Message]]:
-    """Every complete record of an MCAP file, even one cut short (reading stops at the cut)."""
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    messages: list[Message] = []
-    with open(path, "rb") as f:
-        try:
-            for record in StreamReader(f, skip_magic=False).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append(record)
-        except Exception:  # noqa: BLE001 - the end of a file cut short: keep what was read
-            pass
-    return schemas, channels, messages
+@dataclass
+class Repaired:
+    """What ``repair`` did to one file."""
+
+    path: Path
+    kept: int                      # messages written back
+    problem: str                   # what the scan found (cut short, or where it is damaged)
+    chunks_dropped: int = 0
+    orphans: int = 0               # good messages whose channel definition was lost
+    backup: Path | None = None     # the damaged original, kept beside the bag
+
+    def __str__(self) -> str:
+        text = f"repaired {self.path.name} ({self.problem}): {self.kept} messages kept"
+        if self.chunks_dropped:
+            text += f", {self.chunks_dropped} damaged chunk(s) dropped"
+        if self.orphans:
+            text += f", {self.orphans} messages without a channel definition dropped"
+        if self.backup is not None:
+            text += f"; the damaged file is kept as {self.backup.name}"
+        return text
 
 
-def repair(path: str | Path) -> int:
-    """Rewrite a file cut short (a killed run) as a valid MCAP file holding every complete
-    message; returns how many messages were kept. A complete file is left alone."""
+def _free_name(path: Path, suffix: str) -> Path:
+    candidate = path.with_name(path.name + suffix)
+    k = 1
+    while candidate.exists():
+        candidate = path.with_name(f"{path.name}{suffix}.{k}")
+        k += 1
+    return candidate
+
+
+def repair(path: str | Path) -> Repaired | None:
+    """Rewrite a file cut short (a killed run) or damaged as a sound MCAP file holding every
+    message the CRCs prove good (bag/integrity.py); None for a sound file, which is left alone.
+    A damaged original is kept beside it (``bag_0.mcap.damaged``). Raises BagError for a file
+    with nothing to keep (not an MCAP file at all)."""
     path = Path(path)
-    if is_complete(path):
-        return -1
-    schemas, channels, messages = read_records(path)
+    s = scan(path)
+    if s.sound:
+        return None
+    if s.damage and s.damage[0].offset == 0 and not s.messages:
+        raise BagError(f"{path} cannot be repaired: {s.damage[0].reason}; move it out of the "
+                       f"bag directory to run what it held again")
+    note = Repaired(path, 0, s.summary(), s.chunks_dropped)
     tmp = path.with_suffix(".mcap.repair")
     with open(tmp, "wb") as f:
-        w = McapWriter(f, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        w = McapWriter(f, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD,
+                       enable_data_crcs=True)
         w.start(profile="ros2", library="tol_evolution recorder (mcap, repaired)")
-        schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data)
-                      for sid, s in schemas.items()}
+        schema_ids = {sid: w.register_schema(sc.name, sc.encoding, sc.data)
+                      for sid, sc in s.schemas.items()}
         channel_ids = {cid: w.register_channel(c.topic, c.message_encoding,
                                                schema_ids[c.schema_id], metadata=c.metadata)
-                       for cid, c in channels.items() if c.schema_id in schema_ids}
+                       for cid, c in s.channels.items() if c.schema_id in schema_ids}
         counts: dict[str, int] = {}
         start, end = None, 0
-        for m in messages:
+        for _, m in s.messages:
             if m.channel_id not in channel_ids:
+                note.orphans += 1
                 continue
             w.add_message(channel_ids[m.channel_id], log_time=m.log_time,
                           publish_time=m.publish_time, data=m.data, sequence=m.sequence)
-            topic = channels[m.channel_id].topic
+            topic = s.channels[m.channel_id].topic
             counts[topic] = counts.get(topic, 0) + 1
             start = m.log_time if start is None else min(start, m.log_time)
             end = max(end, m.log_time)
@@ -311,5 +329,9 @@ def repair(path: str | Path) -> int:
         w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(_bag_info([info]),
                                                                           sort_keys=False)})
         w.finish()
+    if s.damage:
+        note.backup = _free_name(path, ".damaged")
+        path.replace(note.backup)
     tmp.replace(path)
-    return sum(counts.values())
+    note.kept = sum(counts.values())
+    return note

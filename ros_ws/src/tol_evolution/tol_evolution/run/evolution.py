@@ -6,13 +6,14 @@
 
 The run directory holds ``run.json`` (mode, seed, the resolved config) and ``bag/`` (see
 recorder.py). ``resume=True`` continues a run that was stopped (even by kill -9): files cut
-short are repaired, the recorded trials become a cache, and the deterministic computation is
-replayed from the start -- recorded outcomes are taken instead of simulated, only what is
-missing runs and is recorded -- so the run ends exactly where an uninterrupted one would.
+short or damaged are repaired (what the CRCs prove good is kept), the recorded trials become a
+cache, and the deterministic computation is replayed from the start -- recorded outcomes are
+taken instead of simulated, only what is missing runs and is recorded -- so the run ends exactly where an uninterrupted one would.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import platform
@@ -28,7 +29,7 @@ import numpy as np
 
 from tol_controller.body import Body
 from tol_evolution.bag.reader import read_run
-from tol_evolution.bag.recorder import BagWriter, bag_files, repair
+from tol_evolution.bag.recorder import BagError, BagWriter, bag_files, repair
 from tol_evolution.bag.records import (
     EVENT_RESUMED,
     event_record,
@@ -53,8 +54,9 @@ from tol_evolution.run.scheduler import Backend, Progress, Scheduler
 
 _RNG_LEARN = 1
 RUN_FILE = "run.json"
-# What a run directory holds: the run file, the bag and the spawned workers' logs.
-RUN_ENTRIES = frozenset({RUN_FILE, "bag", "workers"})
+# What a run directory holds: the run file, its lock, the bag and the spawned workers' logs.
+LOCK_FILE = "run.lock"
+RUN_ENTRIES = frozenset({RUN_FILE, LOCK_FILE, "bag", "workers"})
 # For crash tests: a run kills itself with SIGKILL right after recording this many new trials,
 # so a test interrupts it at the same point every time (unset or 0: never).
 KILL_AFTER_ENV = "TOL_TEST_KILL_AFTER_TRIALS"
@@ -113,6 +115,7 @@ class EvolutionRun:
         self.trials = 0
         self._new_trials = 0
         self._kill_after = int(os.environ.get(KILL_AFTER_ENV, "0") or 0)
+        self._lock_handle = None
 
     # -- genome operations (all randomness from the generators the EA hands in) ----------
     def _init(self, rng: np.random.Generator) -> Genomes:
@@ -146,31 +149,70 @@ class EvolutionRun:
             raise RunError(f"{self.out} holds other files ({', '.join(others[:3])}"
                            f"{', ...' if len(others) > 3 else ''}), not a run: choose a new or "
                            f"empty directory")
+        self._lock()
         existing = bag_files(bag) if bag.is_dir() else []
+        run: Any = None
         if existing and not self.resume:
             raise RunError(f"{self.out} already holds a run: use --resume to continue it or "
                            f"choose another output directory")
         if self.resume and existing:
-            recorded = json.loads(run_file.read_text()) if run_file.exists() else None
+            try:
+                recorded = json.loads(run_file.read_text()) if run_file.exists() else None
+            except ValueError as exc:
+                raise RunError(f"{run_file} is not JSON ({exc}): it cannot be resumed") from None
             if recorded != json.loads(json.dumps(self.run_info)):
                 raise RunError(f"{self.out} holds a run with another mode, seed or config; "
                                f"resume it with the same ones (see {run_file})")
+            repaired = []
             for f in existing:
-                kept = repair(f)
-                if kept >= 0:
-                    self.log(f"repaired {f.name} (cut short): {kept} messages kept")
-            self._load_cache(read_run(bag))
-        self.out.mkdir(parents=True, exist_ok=True)
+                try:
+                    note = repair(f)
+                except BagError as exc:
+                    raise RunError(str(exc)) from None
+                if note is not None:
+                    self.log(str(note))
+                    repaired.append(str(note))
+            run = read_run(bag)
+            self._load_cache(run)
         if not run_file.exists():
             run_file.write_text(json.dumps(self.run_info, indent=2, sort_keys=True) + "\n")
         writer = BagWriter(bag, len(existing))
-        if not existing:
+        if not existing or not run.config:
+            # A new run, or one whose first chunk (holding /config) was damaged and dropped.
             writer.write("/config", {"data": json.dumps(
                 {**self.run_info, "versions": versions()}, sort_keys=True)})
-        else:
+        if existing:
             self._event(writer, EVENT_RESUMED, "", None,
-                        f"session {len(existing)}: {len(self.cache)} trials recorded before")
+                        f"session {len(existing)}: {len(self.cache)} trials recorded before"
+                        + "".join(f"; {note}" for note in repaired))
         return writer
+
+    def _lock(self) -> None:
+        """Hold the run directory for this process (an flock on OUT/run.lock, released when
+        the process ends, even by kill -9): a second process on the same run -- a --resume
+        while the first still writes -- is refused, naming the holder."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        handle = open(self.out / LOCK_FILE, "a+")  # noqa: SIM115 - held until the run ends
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            holder = (handle.read(200).strip().splitlines() or ["another process"])[0]
+            handle.close()
+            raise RunError(f"{self.out} is in use by {holder}: one process writes a run at a "
+                           f"time; wait for it to end or stop it, then --resume") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"process {os.getpid()} on {platform.node()} since "
+                     f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+        handle.flush()
+        self._lock_handle = handle
+
+    def _unlock(self) -> None:
+        handle, self._lock_handle = self._lock_handle, None
+        if handle is not None:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+            handle.close()
 
     def _load_cache(self, run: Any) -> None:
         for t in run.trials:
@@ -212,7 +254,11 @@ class EvolutionRun:
         Scheduler run them all over the backend (trials recorded as they finish), record the
         individuals, tell the EA their fitness by id, record the generation. The bag is closed
         whatever happens; RunError names a run directory that cannot be used."""
-        writer = self._prepare()
+        try:
+            writer = self._prepare()
+        except BaseException:
+            self._unlock()
+            raise
         ea = MuPlusLambda(self.cfg.evolution, self.seed, self._init, self._crossover,
                           self._mutate)
         p = self.progress
@@ -262,7 +308,10 @@ class EvolutionRun:
                     self.recorded_generations.add(ea.generation)
                 self.log(p.line())
         finally:
-            writer.close()
+            try:
+                writer.close()
+            finally:
+                self._unlock()
         best, best_f = ea.best
         return {"mode": self.mode, "seed": self.seed, "generations": ea.generation,
                 "robots_built": ea.robots_built, "evaluations": self.evaluations,

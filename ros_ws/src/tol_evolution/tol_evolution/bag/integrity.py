@@ -1,0 +1,229 @@
+"""What an MCAP file can be trusted with: a record-by-record scan that checks every CRC.
+
+    s = scan("runs/x/bag/bag_0.mcap")
+    s.damage        # [] for a sound file; else where (byte offset) and what is wrong
+    s.cut_at        # the offset where a file cut short (a killed run) ends, else None
+    s.messages      # (offset of its chunk, Message) of every message the CRCs prove good
+
+The `mcap` library's readers either skip CRCs or stop at the first problem with a raw
+exception (struct.error, ZstdError, UnicodeDecodeError ...). A run's bag must never give wrong
+numbers silently, and ``--resume`` must keep every good chunk of a damaged file, so the scan is
+done here, with mcap's own record parsers and its chunk decoder (CRC checked), in three parts:
+
+- chunks: decompressed and checked against their CRC; a chunk that fails is dropped and the
+  scan goes on with the next record (its length field is still good);
+- the data section: its CRC (in the DataEnd record) covers everything before it -- the
+  message indexes included;
+- the summary section: its CRC (in the footer) covers the schemas, channels, statistics and
+  indexes that seeking readers (Foxglove, ros2 bag) use.
+
+A record whose header (opcode, length) is broken puts the reader out of step: everything from
+there on is dropped. A file whose last bytes are not the MCAP magic was cut short (the expected
+end of a killed run, not damage); one that ends with the magic but breaks off before its footer
+is damaged.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass, field
+from io import BytesIO
+from pathlib import Path
+
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    Chunk,
+    DataEnd,
+    Footer,
+    Message,
+    Schema,
+)
+from mcap.stream_reader import breakup_chunk
+from mcap.writer import MCAP0_MAGIC
+
+# Far above the recorder's 64 KiB chunks; a length beyond it is a broken record header.
+MAX_RECORD = 256 * 1024 * 1024
+_HEAD = struct.Struct("<BQ")
+_FOOTER_BODY = 8 + 8 + 4
+
+
+@dataclass
+class Damage:
+    offset: int       # byte offset of the record that is wrong
+    reason: str
+
+    def __str__(self) -> str:
+        return f"byte {self.offset}: {self.reason}"
+
+
+@dataclass
+class Scan:
+    path: Path
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: list[tuple[int, Message]] = field(default_factory=list)
+    damage: list[Damage] = field(default_factory=list)
+    cut_at: int | None = None          # a file cut short ends here
+    chunks: int = 0                    # chunks read
+    chunks_dropped: int = 0
+    bytes_dropped: int = 0             # beyond a broken record header (nothing after is read)
+    has_footer: bool = False
+
+    @property
+    def sound(self) -> bool:
+        """Complete and undamaged: every record present and every CRC right."""
+        return self.has_footer and not self.damage and self.cut_at is None
+
+    def summary(self) -> str:
+        """One line: what is wrong with the file (empty for a sound one)."""
+        parts = [str(d) for d in self.damage[:3]]
+        if len(self.damage) > 3:
+            parts.append(f"{len(self.damage) - 3} more problem(s)")
+        if self.cut_at is not None and not self.damage:
+            parts.append(f"cut short at byte {self.cut_at}")
+        return "; ".join(parts)
+
+
+def _parse(opcode: int, body: bytes):
+    """The record of one opcode from its body bytes (mcap's parsers), None for a type the
+    recorder never writes and nobody reads here (attachments, indexes are parsed to check)."""
+    stream = ReadDataStream(BytesIO(body))
+    if opcode == Opcode.MESSAGE:
+        return Message.read(stream, len(body))
+    readers = {Opcode.CHUNK: Chunk, Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel,
+               Opcode.DATA_END: DataEnd, Opcode.FOOTER: Footer}
+    cls = readers.get(opcode)
+    if cls is not None:
+        return cls.read(stream)
+    from mcap import records as r
+
+    others = {Opcode.HEADER: r.Header, Opcode.MESSAGE_INDEX: r.MessageIndex,
+              Opcode.CHUNK_INDEX: r.ChunkIndex, Opcode.ATTACHMENT: r.Attachment,
+              Opcode.ATTACHMENT_INDEX: r.AttachmentIndex, Opcode.STATISTICS: r.Statistics,
+              Opcode.METADATA: r.Metadata, Opcode.METADATA_INDEX: r.MetadataIndex,
+              Opcode.SUMMARY_OFFSET: r.SummaryOffset}
+    if opcode in others:
+        others[opcode].read(stream)
+        return None
+    if opcode >= 0x80:      # reserved for user extensions: skipped, as the spec says
+        return None
+    raise ValueError(f"unknown record type 0x{opcode:02x}")
+
+
+def _why(exc: Exception) -> str:
+    text = str(exc).splitlines()[0][:160] if str(exc) else ""
+    return f"{type(exc).__name__}{': ' + text if text else ''}"
+
+
+def scan(path: str | Path) -> Scan:
+    """Read every record of an MCAP file, checking every CRC it carries (see the module)."""
+    path = Path(path)
+    out = Scan(path)
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        magic = f.read(len(MCAP0_MAGIC))
+        if magic != MCAP0_MAGIC:
+            if len(magic) < len(MCAP0_MAGIC) and MCAP0_MAGIC.startswith(magic):
+                out.cut_at = 0
+            else:
+                out.damage.append(Damage(0, "not an MCAP file (its first 8 bytes are not the "
+                                            "MCAP magic)"))
+            return out
+        f.seek(max(0, size - len(MCAP0_MAGIC)))
+        ends_with_magic = size >= 2 * len(MCAP0_MAGIC) and f.read() == MCAP0_MAGIC
+        f.seek(len(MCAP0_MAGIC))
+        pos = len(MCAP0_MAGIC)
+        data_crc = zlib.crc32(magic)
+        in_data = True
+        summary_start = None
+        summary_bytes = bytearray()
+        later = Scan(path)     # the summary's schemas and channels: used once its CRC holds
+
+        def broken(reason: str) -> None:
+            if ends_with_magic:
+                out.damage.append(Damage(pos, reason))
+                out.bytes_dropped = size - pos
+            else:
+                out.cut_at = pos
+
+        while True:
+            head = f.read(_HEAD.size)
+            if len(head) < _HEAD.size:
+                broken("the file breaks off before its footer")
+                break
+            opcode, length = _HEAD.unpack(head)
+            if length > MAX_RECORD or pos + _HEAD.size + length > size:
+                broken(f"a record header says {length} bytes follow "
+                       f"(record type 0x{opcode:02x}): the file is out of step from here")
+                break
+            body = f.read(length)
+            try:
+                record = _parse(opcode, body)
+            except Exception as exc:  # noqa: BLE001 - any parse failure is damage, said here
+                if opcode == Opcode.CHUNK:
+                    out.chunks += 1
+                    out.chunks_dropped += 1
+                out.damage.append(Damage(pos, f"record type 0x{opcode:02x} does not parse "
+                                              f"({_why(exc)})"))
+                record = None
+                if opcode not in (Opcode.CHUNK, Opcode.MESSAGE_INDEX, Opcode.CHUNK_INDEX,
+                                  Opcode.STATISTICS, Opcode.METADATA, Opcode.METADATA_INDEX,
+                                  Opcode.SUMMARY_OFFSET, Opcode.SCHEMA, Opcode.CHANNEL):
+                    # A footer, DataEnd or unknown type in the wrong place: out of step.
+                    out.bytes_dropped = size - pos
+                    break
+            if in_data and opcode != Opcode.DATA_END:
+                data_crc = zlib.crc32(head, data_crc)
+                data_crc = zlib.crc32(body, data_crc)
+            if summary_start is not None and opcode != Opcode.FOOTER:
+                summary_bytes += head + body
+            if isinstance(record, Chunk):
+                out.chunks += 1
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except Exception as exc:  # noqa: BLE001 - a bad chunk is dropped, said here
+                    out.chunks_dropped += 1
+                    out.damage.append(Damage(pos, f"chunk fails its check ({_why(exc)}): "
+                                                  f"its messages are dropped"))
+                    inner = []
+                for rec in inner:
+                    _take(out, pos, rec)
+            elif isinstance(record, DataEnd):
+                if record.data_section_crc not in (0, data_crc) and not out.damage:
+                    # (With a damaged chunk found already, the mismatch says nothing new.)
+                    out.damage.append(Damage(pos, "the data section's CRC does not match (a "
+                                                  "record outside the chunks is damaged)"))
+                in_data = False
+                summary_start = pos + _HEAD.size + length
+            elif isinstance(record, Footer):
+                out.has_footer = True
+                if record.summary_crc != 0 and record.summary_start:
+                    crc = zlib.crc32(head + body[:_FOOTER_BODY - 4],
+                                     zlib.crc32(bytes(summary_bytes)))
+                    if crc != record.summary_crc:
+                        out.damage.append(Damage(
+                            record.summary_start, "the summary section's CRC does not match "
+                                                  "(its index, used by seeking readers, is "
+                                                  "damaged)"))
+                        break
+                for sid, schema in later.schemas.items():
+                    out.schemas.setdefault(sid, schema)
+                for cid, channel in later.channels.items():
+                    out.channels.setdefault(cid, channel)
+                break
+            elif record is not None:
+                _take(later if summary_start is not None else out, pos, record)
+            pos += _HEAD.size + length
+    return out
+
+
+def _take(out: Scan, pos: int, rec) -> None:
+    if isinstance(rec, Schema):
+        out.schemas.setdefault(rec.id, rec)
+    elif isinstance(rec, Channel):
+        out.channels.setdefault(rec.id, rec)
+    elif isinstance(rec, Message):
+        out.messages.append((pos, rec))
