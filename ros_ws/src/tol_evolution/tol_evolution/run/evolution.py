@@ -8,7 +8,8 @@ The run directory holds ``run.json`` (mode, seed, the resolved config) and ``bag
 recorder.py). ``resume=True`` continues a run that was stopped (even by kill -9): files cut
 short or damaged are repaired (what the CRCs prove good is kept), the recorded trials become a
 cache, and the deterministic computation is replayed from the start -- recorded outcomes are
-taken instead of simulated, only what is missing runs and is recorded -- so the run ends exactly where an uninterrupted one would.
+taken instead of simulated, only what is missing runs and is recorded -- so the run ends
+exactly where an uninterrupted one would.
 """
 
 from __future__ import annotations
