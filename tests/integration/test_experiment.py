@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -194,6 +195,36 @@ def test_a_dead_worker_loses_no_trial(ros_domain, tmp_path, reference):
     finish(proc)
     run = read_run(out)
     assert any(e.kind == "worker_failed" for e in run.events)
+    assert essence(out) == essence(reference[2][0])
+
+
+def test_a_hung_worker_is_found_by_its_stalled_progress_and_loses_no_trial(ros_domain, tmp_path,
+                                                                           reference):
+    """SIGSTOP: the worker is alive (its process runs) but does nothing. Its worker_status
+    stops, so it is declared hung after stall_timeout (10 s), killed and replaced, whatever
+    the trials' duration; the run ends identical."""
+    out = tmp_path / "hung"
+    proc = experiment(ros_domain, out, "evolution_learning", "--workers", "2")
+    _wait_for_trials(out, proc, 200, 120)
+    workers = _children(proc.pid)
+    assert len(workers) == 2, workers
+    stopped = time.monotonic()
+    os.kill(workers[1], signal.SIGSTOP)
+    try:
+        finish(proc)
+    finally:
+        try:
+            os.kill(workers[1], signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    wall = time.monotonic() - stopped
+    hung = [e for e in read_run(out).events
+            if e.kind == "worker_failed" and "made no progress for" in e.detail]
+    assert hung, [e.detail for e in read_run(out).events]
+    quiet = float(re.search(r"no progress for ([0-9.]+) s", hung[0].detail).group(1))
+    print(f"hang detected {quiet:.1f} s after the worker's last progress (run ended "
+          f"{wall:.1f} s after SIGSTOP)")
+    assert 10.0 <= quiet < 14.0
     assert essence(out) == essence(reference[2][0])
 
 

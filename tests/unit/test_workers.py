@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from tol_msgs.msg import PathSample, TrialResult
+from tol_msgs.msg import PathSample, TrialResult, WorkerStatus
 from tol_msgs.srv import RunTrials
 
 from tol_controller.body import parse_body
@@ -51,6 +51,7 @@ class FakeClient:
 class FakeNode:
     def __init__(self):
         self.clients, self.destroyed, self.warnings = [], [], []
+        self.subscriptions = {}
 
     def create_client(self, _type, name):
         self.clients.append(FakeClient(name))
@@ -58,6 +59,18 @@ class FakeNode:
 
     def destroy_client(self, client) -> None:
         self.destroyed.append(client.name)
+
+    def create_subscription(self, _type, topic, callback, _qos):
+        self.subscriptions[topic] = callback
+        return topic
+
+    def destroy_subscription(self, topic) -> None:
+        self.destroyed.append(topic)
+        del self.subscriptions[topic]
+
+    def report(self, worker: str, steps: int) -> None:
+        """What a sim_node's worker_status would deliver."""
+        self.subscriptions[f"{worker}/worker_status"](WorkerStatus(node=worker, steps=steps))
 
     def get_logger(self):
         node = self
@@ -172,3 +185,42 @@ def test_a_dead_worker_fails_its_requests_at_once_and_is_restarted(pool):
     assert all(isinstance(e, WorkerError) and "died" in str(e) for _, e, _ in done)
     assert victim.name.endswith("_r1") and victim.process.poll() is None
     assert any("is gone" in w for w in pool.node.warnings)
+
+
+def test_a_worker_that_reports_progress_is_never_killed_for_its_deadline(pool):
+    """Watched by worker_status: a slow worker whose steps keep growing keeps its request
+    long past the deadline (0.3 s here); once its steps stop, it is hung after stall_timeout."""
+    pool.stall_timeout, pool.seconds_per_sim_second = 0.5, 0.001     # deadline: min_timeout
+    pool.submit(1, batch())
+    w = pool.workers[0]
+    start, steps = time.monotonic(), 0
+    while time.monotonic() - start < 1.5:                  # 5x the deadline
+        steps += 24
+        pool.node.report(w.name, steps)
+        assert pool.poll(0.05) == []
+    assert w.calls and w.name == "/w_0"
+    stalled = time.monotonic()
+    for _ in range(5):                                      # alive, but no progress
+        pool.node.report(w.name, steps)
+    [(ticket, error, worker)] = poll_until(pool, 1)
+    detected = time.monotonic() - stalled
+    assert ticket == 1 and worker == "/w_0"
+    assert "made no progress for" in str(error) and "stall_timeout 0.5 s" in str(error)
+    assert 0.4 < detected < 1.5
+    assert w.name == "/w_0_r1" and "/w_0/worker_status" in pool.node.destroyed
+    assert "/w_0_r1/worker_status" in pool.node.subscriptions and not w.heard
+
+
+def test_a_silent_worker_that_reported_before_is_hung_after_stall_timeout(pool):
+    pool.stall_timeout, pool.seconds_per_sim_second = 1.0, 0.001   # deadline: min_timeout
+    w = pool.workers[1]
+    pool.node.report(w.name, 100)
+    pool.submit(1, batch())
+    assert pool.workers[0].calls                           # the least busy goes first
+    pool.submit(2, batch())
+    assert 2 in w.calls
+    done = poll_until(pool, 1, timeout=0.7)
+    assert [t for t, _, _ in done] == [1]                  # never heard: its deadline, 0.3 s
+    assert "reports no worker_status" in str(done[0][1])
+    done = poll_until(pool, 1)
+    assert [t for t, _, _ in done] == [2] and "no progress" in str(done[0][1])

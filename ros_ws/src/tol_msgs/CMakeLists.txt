@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GenerationSummary.msg"
   "msg/TrialRecord.msg"
   "msg/RunEvent.msg"
+  "msg/WorkerStatus.msg"
   "srv/RunTrials.srv"
   DEPENDENCIES builtin_interfaces geometry_msgs
 )

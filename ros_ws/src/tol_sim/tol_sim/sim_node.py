@@ -8,7 +8,9 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``odom`` (nav_msgs/Odometry
 frame ``odom``, child ``base_link``) and ``/clock``; subscribes ``joint_commands``
 (sensor_msgs/JointState, names + positions in radians). Service ``run_trials``
 (tol_msgs/srv/RunTrials) runs a batch of fast in-process trials with the tol_controller
-controller and returns each path sampled every 0.2 s.
+controller and returns each path sampled every 0.2 s. ``worker_status`` (tol_msgs/WorkerStatus,
+every ``status_period`` s, also while a request is served) reports the physics steps simulated
+so far: an experiment tells a busy worker from a hung one by it.
 
 With ``lockstep`` the simulation publishes its state at every control tick and every 0.2 s
 path sample, and at control tick k steps on only after the joint command stamped with tick k's
@@ -30,10 +32,10 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from tol_msgs.msg import PathSample, TrialResult
+from tol_msgs.msg import PathSample, TrialResult, WorkerStatus
 from tol_msgs.srv import RunTrials
 
 from tol_controller.body import DEFAULT_ROBOT, Body, BodyError, load_body, resolve_robot_file
@@ -107,6 +109,15 @@ class SimNode(Node):
         self.srv = self.create_service(RunTrials, "run_trials", self.on_run_trials)
         self._stop = threading.Event()
         self.thread: threading.Thread | None = None
+        # Sign of life, from its own thread: the executor is busy while a request is served.
+        self.status_period = require_number("status_period", p("status_period", 1.0).value, 0,
+                                            strict=True)
+        self.pub_status = self.create_publisher(WorkerStatus, "worker_status",
+                                                qos_profile_sensor_data)
+        self._serving = ("", 0, 0)       # request id, trials done, trials total
+        self.status_thread = threading.Thread(target=self._status_loop, name="status",
+                                              daemon=True)
+        self.status_thread.start()
         if not self.live:
             self.get_logger().info("trial worker ready (live simulation off): service "
                                    f"{self.srv.srv_name}")
@@ -233,6 +244,25 @@ class SimNode(Node):
             if rclpy.ok():
                 self.get_logger().error(f"simulation loop stopped: {exc!r}")
 
+    # -- worker status ------------------------------------------------------------------
+    def _status_loop(self) -> None:
+        """Publish worker_status every status_period until shutdown: the steps simulated so far
+        grow while a request is served, so a watcher sees progress, not only liveness."""
+        name = self.get_fully_qualified_name()
+        while True:
+            rid, done, total = self._serving
+            msg = WorkerStatus(node=name, busy=total > 0, request_id=rid,
+                               trials_done=done, trials_total=total,
+                               steps=self.runner.steps_done,
+                               physics_rate=float(self.physics.physics_rate))
+            msg.stamp = stamp(time.time())
+            try:
+                self.pub_status.publish(msg)
+            except Exception:  # noqa: BLE001 - the node is shutting down
+                return
+            if self._stop.wait(self.status_period):
+                return
+
     # -- fast trials --------------------------------------------------------------------
     def _checked_request(self, req) -> tuple[Body, list[Brain]]:
         """The body and brains of a request, everything checked against the limits before any
@@ -281,18 +311,23 @@ class SimNode(Node):
             return self._refuse(response, req.id, str(exc))
         worker = self.get_fully_qualified_name()
         results = []
+        total = len(brains) * len(req.targets)
         try:
             with self._trial_lock:
+                self._serving = (req.id[:200], 0, total)
                 for k, brain in enumerate(brains):
                     for target in req.targets:
                         out = self.runner.run(body, brain, (target.x, target.y), req.duration)
                         r = TrialResult(target=target, **result_fields(out, req.id, k, worker))
                         r.path = [PathSample(**s) for s in path_samples(out.path)]
                         results.append(r)
+                        self._serving = (req.id[:200], len(results), total)
         except Exception as exc:  # noqa: BLE001 - a request must never take the worker down
             self.runner.close()   # a fresh world for the next request
             return self._refuse(response, req.id, f"internal error: {type(exc).__name__}: "
                                                   f"{exc}")
+        finally:
+            self._serving = ("", 0, 0)
         response.ok, response.results = True, results
         return response
 
@@ -307,6 +342,7 @@ class SimNode(Node):
         self._stop.set()
         if self.thread is not None:
             self.thread.join(timeout=2.0)
+        self.status_thread.join(timeout=2.0)
         self.runner.close()
 
 

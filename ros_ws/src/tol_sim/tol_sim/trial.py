@@ -54,6 +54,9 @@ class TrialRunner:
         self.control = control or ControllerSettings()
         self.schedule = Schedule.of(self.physics, self.control)
         self._world: World | None = None
+        # Physics steps simulated so far, over all trials: a worker's sign of life (sim_node
+        # reports it on worker_status while it serves a request).
+        self.steps_done = 0
 
     def world_for(self, body: Body) -> World:
         if self._world is None:
@@ -94,6 +97,7 @@ class TrialRunner:
             nxt = min(total, (step // sched.steps_per_control + 1) * sched.steps_per_control,
                       (step // sched.steps_per_sample + 1) * sched.steps_per_sample)
             world.step(nxt - step)
+            self.steps_done += nxt - step
             step = nxt
             # Checked at every control tick and sample: a blow-up the solver recovers from
             # within a few steps must not go unnoticed.

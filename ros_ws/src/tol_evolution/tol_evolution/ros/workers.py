@@ -6,7 +6,8 @@ Workers are either started here (``spawn``: ``sim_node`` processes in namespaces
 tol_msgs/srv/RunTrials service in the domain: other machines included -- DDS is the
 distributed layer). A batch whose worker dies, times out or answers with an error goes back to
 the Scheduler, which sends it to another worker and records the failure; a worker that was
-spawned here and died is started again.
+spawned here and died is started again. A worker is watched by the progress it reports on
+``worker_status`` (hung after 10 s without, see RosWorkers), not by the trial duration.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from ament_index_python.packages import get_package_prefix
 from geometry_msgs.msg import Point
 from rclpy import spin_once
 from rclpy.node import Node
-from tol_msgs.msg import TrialRequest
+from rclpy.qos import qos_profile_sensor_data
+from tol_msgs.msg import TrialRequest, WorkerStatus
 from tol_msgs.srv import RunTrials
 
 from tol_controller.messages import body_to_msg, brain_to_msg
@@ -86,6 +88,11 @@ class _Worker:
     restarts: int = 0
     params: list[str] = field(default_factory=list)
     base: str = ""                 # the name it was first started under
+    status_sub: object = None
+    heard: bool = False            # it has reported on worker_status: watched by progress
+    steps: int = -1                # physics steps it last reported
+    progress_at: float = 0.0       # when its report last changed (monotonic)
+    busy_since: float = 0.0        # when its oldest request in flight was sent
 
     def __post_init__(self) -> None:
         self.base = self.base or self.name
@@ -99,14 +106,22 @@ class RosWorkers:
     """Backend over sim_node workers (the Scheduler's Backend protocol).
 
     ``node`` makes the service clients and is spun by ``spin(node, timeout)`` (rclpy's
-    spin_once; tests pass their own). A request's deadline is ``min_timeout`` or 10x its
-    expected time at ``seconds_per_sim_second`` of wall time per simulated second, whichever is
-    longer, counted from when the requests queued before it on that worker should be done.
+    spin_once; tests pass their own).
+
+    Hung workers. A sim_node reports on ``<ns>/worker_status`` every second the physics steps
+    it has simulated. A worker with requests in flight whose steps have not moved for
+    ``stall_timeout`` s (10 s) -- stopped, deadlocked, or its host unreachable -- is declared
+    hung: worst-case detection time stall_timeout + one status period + one poll (~11 s),
+    whatever the trial duration. A worker that never reports (another RunTrials server) is
+    judged by a deadline instead: ``min_timeout`` or 10x its expected time at
+    ``seconds_per_sim_second`` of wall time per simulated second, whichever is longer, counted
+    from when the requests queued before it on that worker should be done.
     """
 
     def __init__(self, node: Node, seconds_per_sim_second: float = 0.05,
                  min_timeout: float = 60.0, depth: int = 2,
-                 spin: Callable[[Node, float], None] = _spin_once) -> None:
+                 spin: Callable[[Node, float], None] = _spin_once,
+                 stall_timeout: float = 10.0) -> None:
         self.node = node
         self._spin = spin
         # Requests in flight per worker: with 2, a worker starts its next batch while the
@@ -115,10 +130,24 @@ class RosWorkers:
         self.workers: list[_Worker] = []
         self.seconds_per_sim_second = seconds_per_sim_second
         self.min_timeout = min_timeout
+        self.stall_timeout = stall_timeout
         self._done: list[tuple[int, list[TrialOutcome] | Exception, str]] = []
         self.log_dir: str | os.PathLike | None = None
 
     # -- pool -------------------------------------------------------------------------
+    def _watch(self, w: _Worker) -> None:
+        """Follow a worker's worker_status (see the class docstring)."""
+        w.heard, w.steps = False, -1
+
+        def on_status(msg: WorkerStatus, w: _Worker = w) -> None:
+            steps = int(msg.steps)
+            if steps != w.steps or not w.heard:
+                w.progress_at = time.monotonic()
+            w.heard, w.steps = True, steps
+
+        w.status_sub = self.node.create_subscription(WorkerStatus, f"{w.name}/worker_status",
+                                                     on_status, qos_profile_sensor_data)
+
     def spawn(self, count: int, params: list[str], prefix: str | None = None,
               log_dir: str | os.PathLike | None = None) -> None:
         """Start ``count`` sim_node workers named PREFIX_<k> (default /tol_worker_<pid>, so
@@ -130,6 +159,7 @@ class RosWorkers:
             name = f"{prefix}_{k}"
             w = _Worker(name, self.node.create_client(RunTrials, f"{name}/run_trials"),
                         params=params)
+            self._watch(w)
             self._start(w)
             self.workers.append(w)
 
@@ -160,6 +190,7 @@ class RosWorkers:
                 if name not in known:
                     self.workers.append(_Worker(name, self.node.create_client(RunTrials,
                                                                               service)))
+                    self._watch(self.workers[-1])
                     known.add(name)
         return sorted(known)
 
@@ -194,6 +225,8 @@ class RosWorkers:
                 key=lambda w: len(w.calls))
         timeout = max(self.min_timeout,
                       batch.size * batch.duration * self.seconds_per_sim_second * 10)
+        if not w.calls:
+            w.busy_since = time.monotonic()
         # A queued request waits for the ones before it on that worker.
         w.calls[ticket] = _Call(w.client.call_async(batch_request(batch)),
                                 time.monotonic() + timeout * (len(w.calls) + 1), batch)
@@ -226,8 +259,8 @@ class RosWorkers:
             if w.calls and dead:
                 self._fail_all(w, WorkerError(f"worker {w.name} died (exit code "
                                               f"{w.process.returncode})"))
-            elif w.calls and any(now > c.deadline for c in w.calls.values()):
-                self._fail_all(w, WorkerError(f"worker {w.name} timed out"))
+            elif w.calls and (why := self._hung(w, now)):
+                self._fail_all(w, WorkerError(why))
                 if w.process is not None:  # ours: it may hang; start a fresh one
                     self._kill(w)
                     dead = True
@@ -236,6 +269,18 @@ class RosWorkers:
         done, self._done = self._done, []
         return done
 
+    def _hung(self, w: _Worker, now: float) -> str:
+        """Why a worker with requests in flight counts as hung ('' when it does not)."""
+        if w.heard:
+            quiet = now - max(w.progress_at, w.busy_since)
+            if quiet > self.stall_timeout:
+                return (f"worker {w.name} made no progress for {quiet:.1f} s (hung or "
+                        f"unreachable; stall_timeout {self.stall_timeout:g} s)")
+            return ""
+        if any(now > c.deadline for c in w.calls.values()):
+            return f"worker {w.name} timed out (it reports no worker_status)"
+        return ""
+
     def _restart(self, w: _Worker) -> None:
         """Start a dead worker again under a new name: the graph still lists the dead one's
         service for a while, and a request sent to it would be lost."""
@@ -243,7 +288,10 @@ class RosWorkers:
         old = w.name
         w.name = f"{w.base}_r{w.restarts}"
         self.node.destroy_client(w.client)
+        if w.status_sub is not None:
+            self.node.destroy_subscription(w.status_sub)
         w.client = self.node.create_client(RunTrials, f"{w.name}/run_trials")
+        self._watch(w)
         self.node.get_logger().warning(f"worker {old} is gone: starting {w.name}")
         self._start(w)
 
