@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosproc import client, nodes
 from sensor_msgs.msg import JointState
@@ -174,4 +176,45 @@ def test_lockstep_controller_survives_stamps_that_jump_forward_and_back(ros_doma
         assert "a new episode" in ctl.output()
         assert all(q == 0.0 for q in pose_at(0.25, w=0.0)), "steers on a zero quaternion"
         assert all(q == 0.0 for q in pose_at(0.375, w=float("inf"))), "steers on inf"
+        assert ctl.alive()
+
+
+def test_timer_controller_judges_pose_stamps_by_the_clock_of_their_source(ros_domain):
+    """A pose from 1970 or 2033 on a wall clock is not taken (neutral, a warning); poses in sim
+    time are taken while a simulator publishes /clock, as sim_node does."""
+    with nodes(ros_domain, ("tol_controller", "controller_node", "--ros-args",
+                            "-p", "input_timeout:=0.5")) as (ctl,), client(ros_domain) as c:
+        commands: list[JointState] = []
+        c.node.create_subscription(JointState, "joint_commands", commands.append, RELIABLE)
+        pub = c.node.create_publisher(Odometry, "odom", RELIABLE)
+        clock_pub = c.node.create_publisher(Clock, "/clock", 10)
+        c.spin_until(lambda: len(commands) >= 2, 60.0, f"commands ({ctl.output()[-300:]})")
+
+        def feed(stamp_of, seconds: float = 1.5, clock_of=None) -> None:
+            end = len(commands) + int(seconds * 8)
+            while len(commands) < end:
+                if clock_of is not None:
+                    clock_pub.publish(Clock(clock=clock_of()))
+                msg = Odometry()
+                msg.header.stamp = stamp_of()
+                msg.pose.pose.orientation.w = 1.0
+                pub.publish(msg)
+                c.spin_for(0.05)
+
+        wall = c.node.get_clock().now
+        for offset in (-1.7e9, 2.0e8):               # 1970 and 2033
+            feed(lambda: wall().to_msg())
+            assert any(abs(q) > 1e-3 for q in commands[-1].position), "refuses current poses"
+            feed(lambda offset=offset: Time(seconds=wall().nanoseconds * 1e-9 + offset).to_msg())
+            assert all(q == 0.0 for q in commands[-1].position), f"took a pose {offset:+g} s off"
+        log = ctl.output()
+        assert "stamped 1.7e+09 s before the clock" in log and "s after the clock" in log
+
+        started = time.monotonic()
+
+        def sim_time():
+            return Time(seconds=5.0 + time.monotonic() - started).to_msg()
+
+        feed(sim_time, clock_of=sim_time)
+        assert any(abs(q) > 1e-3 for q in commands[-1].position), "refuses sim-time poses"
         assert ctl.alive()

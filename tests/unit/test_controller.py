@@ -375,3 +375,19 @@ def test_command_k_uses_the_cpg_state_at_k_dt():
     ctl = TargetedLocomotionController(SPIDER, brain)
     np.testing.assert_array_equal(drive(ctl, 50), np.array(expected))
     assert ctl.ticks == 50
+
+
+@pytest.mark.parametrize("stamp, clock, expected", [
+    (100.0, 100.2, ""),
+    (100.3, 100.0, ""),                         # a little ahead: another clock tick
+    (0.0, 1.7e9, "before the clock"),            # 1970 on a 2026 clock
+    (2.0e9, 1.7e9, "after the clock"),           # 2033
+    (99.0, 100.0, "before the clock"),
+    (float("nan"), 100.0, "not a time"),
+    (float("inf"), 100.0, "not a time"),
+])
+def test_stamp_problem_says_why_a_stamp_is_not_current(stamp, clock, expected):
+    from tol_controller.controller import stamp_problem
+
+    got = stamp_problem(stamp, clock, 0.5)
+    assert (expected in got) if expected else got == ""

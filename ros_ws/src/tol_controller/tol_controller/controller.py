@@ -34,6 +34,20 @@ def _stale(now: float, stamp: float | None, timeout: float) -> bool:
     return stamp is not None and (not math.isfinite(stamp) or now - stamp > timeout)
 
 
+def stamp_problem(stamp: float, clock: float, timeout: float) -> str:
+    """Why an input stamped ``stamp`` is not current on ``clock`` (seconds on one time base),
+    '' when it is: not a finite time, older than ``timeout``, or more than ``timeout`` ahead
+    (a clock from another time base: a pose from 1970 or 2033)."""
+    if not math.isfinite(stamp):
+        return f"stamp {stamp} is not a time"
+    age = clock - stamp
+    if age > timeout:
+        return f"stamped {age:.3g} s before the clock (t = {stamp:.3f} s)"
+    if age < -timeout:
+        return f"stamped {-age:.3g} s after the clock (t = {stamp:.3f} s)"
+    return ""
+
+
 class ControlStatus(enum.Enum):
     OK = "ok"
     NO_POSE = "waiting for the first pose"

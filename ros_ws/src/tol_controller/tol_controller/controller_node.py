@@ -12,7 +12,13 @@ motion-capture system) with ``pose_source:=pose`` -- and ``target``
 ``trigger:=timer`` (default) issues a command every 1/control_rate seconds of the node's clock;
 ``trigger:=pose`` issues one per control tick of the incoming pose stamps, which is what a
 lockstep simulator needs. Stale (> input_timeout) or non-finite input makes the controller hold
-the neutral pose and say so; it resumes when input returns. The logic lives in
+the neutral pose and say so; it resumes when input returns.
+
+In timer mode a pose counts by its stamp as well as by its arrival (``stamps:=auto``): a pose
+stamped more than input_timeout before or after the clock is not taken. The clock is the
+simulator's while one publishes ``/clock`` (or the node uses sim time), else the node's wall
+clock -- so a pose from 1970 or 2033 is refused, with a warning. ``stamps:=arrival`` judges
+poses by arrival only (a pose source whose clock cannot be synchronised). The logic lives in
 tol_controller.controller; this file is wiring.
 """
 
@@ -25,6 +31,7 @@ from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from tol_controller.body import (
@@ -40,6 +47,7 @@ from tol_controller.controller import (
     ControllerSettings,
     ControlStatus,
     TargetedLocomotionController,
+    stamp_problem,
 )
 from tol_controller.lockstep import LockstepTicks, Tick
 from tol_controller.messages import stamp, stamp_seconds
@@ -63,7 +71,11 @@ class ControllerNode(Node):
                                    float(ControllerSettings.target_timeout)).value),
         )
         self.trigger = p("trigger", "timer").value
+        self.stamps = p("stamps", "auto").value
         pose_source = p("pose_source", "odom").value
+        if self.stamps not in ("auto", "arrival"):
+            raise ValueError(f"parameter stamps must be 'auto' or 'arrival', got "
+                             f"{self.stamps!r}")
         if self.trigger not in ("timer", "pose"):
             raise ValueError(f"parameter trigger must be 'timer' or 'pose', got {self.trigger!r}")
         if pose_source not in ("odom", "pose"):
@@ -86,6 +98,10 @@ class ControllerNode(Node):
         self.status = ControlStatus.NO_POSE
         self.ticks = LockstepTicks(settings.dt)
         self._last: list[float] | None = None
+        self.input_timeout = settings.input_timeout
+        self._sim_clock: float | None = None      # the last /clock a simulator published
+        self._stamp_warned, self._stamp_kind = -1e18, ""
+        self._refused = 0                          # poses refused in a row for their stamp
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.create_publisher(JointState, "joint_commands", reliable)
@@ -96,6 +112,8 @@ class ControllerNode(Node):
         self.create_subscription(PointStamped, "target", self.on_target, reliable)
         if self.trigger == "timer":
             self.create_timer(settings.dt, self.on_timer)
+            if self.stamps == "auto":
+                self.create_subscription(Clock, "/clock", self.on_clock, 10)
         self.get_logger().info(
             f"robot {body.name!r} ({body_path}), brain {brain_path}: joints "
             f"{', '.join(self.names) or 'none'}; target ({self.target[0]:g}, "
@@ -115,7 +133,33 @@ class ControllerNode(Node):
     def on_pose(self, msg: PoseStamped) -> None:
         self._take_pose(msg.header.stamp, msg.pose)
 
+    def on_clock(self, msg: Clock) -> None:
+        self._sim_clock = stamp_seconds(msg.clock)
+
+    def _stamp_clock(self) -> float:
+        """The time a pose stamp is judged against (see the module docstring)."""
+        if self._sim_clock is not None and not self.get_parameter("use_sim_time").value:
+            return self._sim_clock
+        return self._now()
+
     def _take_pose(self, header_stamp, pose) -> None:
+        if self.trigger == "timer" and self.stamps == "auto":
+            problem = stamp_problem(stamp_seconds(header_stamp), self._stamp_clock(),
+                                    self.input_timeout)
+            if problem:
+                # One pose out of step (the first one may beat the first /clock) is not
+                # worth a word; a stream of them is, at most once per 5 s.
+                self._refused += 1
+                now = self._now()
+                kind = next((k for k in ("before", "after") if k in problem), "nan")
+                if self._refused >= 3 and (now - self._stamp_warned > 5.0
+                                           or kind != self._stamp_kind):
+                    self._stamp_warned, self._stamp_kind = now, kind
+                    self.get_logger().warning(
+                        f"pose not taken: {problem}; the clocks of pose source and controller "
+                        f"must agree (stamps:=arrival judges poses by arrival only)")
+                return
+            self._refused = 0
         q = pose.orientation
         self.pose = (pose.position.x, pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
         self.pose_time = self._now()
