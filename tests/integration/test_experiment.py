@@ -228,6 +228,22 @@ def test_a_hung_worker_is_found_by_its_stalled_progress_and_loses_no_trial(ros_d
     assert essence(out) == essence(reference[2][0])
 
 
+def test_a_resume_while_the_run_still_goes_is_refused_and_the_run_ends_intact(ros_domain,
+                                                                             tmp_path, reference):
+    out = tmp_path / "busy"
+    proc = experiment(ros_domain, out, "evolution_learning", "--workers", "2")
+    _wait_for_trials(out, proc, 200, 120)
+    second = subprocess.run([str(ROS2), "run", "tol_evolution", "experiment", "--preset", TINY,
+                             "--mode", "evolution_learning", "--seed", str(SEED), "--out",
+                             str(out), "--workers", "1", "--resume"],
+                            env=ros_env(ros_domain), capture_output=True, text=True, timeout=120)
+    assert second.returncode == 2, second.stderr[-2000:]
+    assert f"is in use by process {proc.pid} " in second.stderr
+    finish(proc)
+    assert [p.name for p in (out / "bag").glob("*.mcap")] == ["bag_0.mcap"]
+    assert essence(out) == essence(reference[2][0])
+
+
 def test_refuses_a_bad_config_and_an_occupied_run_directory(ros_domain, tmp_path, reference):
     bad = tmp_path / "bad.yaml"
     bad.write_text("base: quick\nlearning:\n  population: 2\n")

@@ -39,6 +39,8 @@ def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, wo
     """Start ``workers`` sim_nodes (and find running ones with ``discover``), wait until they
     serve, run the experiment over them and stop the ones started here."""
     pool = RosWorkers(node)
+    run = EvolutionRun(cfg, mode, seed, out, pool, resume, log)
+    run.lock()   # a second process on this run is refused before it starts any worker
     try:
         if workers:
             pool.spawn(workers, worker_params(cfg), log_dir=os.path.join(out, "workers"))
@@ -49,9 +51,10 @@ def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, wo
                               "running sim_node workers")
         pool.wait_ready()
         log(f"{len(pool.workers)} workers: {', '.join(w.name for w in pool.workers)}")
-        return EvolutionRun(cfg, mode, seed, out, pool, resume, log).run()
+        return run.run()
     finally:
         pool.close()
+        run.unlock()
 
 
 def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, workers: int, out: str,

@@ -142,15 +142,7 @@ class EvolutionRun:
     def _prepare(self) -> BagWriter:
         bag = self.out / "bag"
         run_file = self.out / RUN_FILE
-        if self.out.exists() and not self.out.is_dir():
-            raise RunError(f"{self.out} is a file, not a run directory")
-        others = sorted(p.name for p in self.out.iterdir()
-                        if p.name not in RUN_ENTRIES) if self.out.is_dir() else []
-        if others:
-            raise RunError(f"{self.out} holds other files ({', '.join(others[:3])}"
-                           f"{', ...' if len(others) > 3 else ''}), not a run: choose a new or "
-                           f"empty directory")
-        self._lock()
+        self.lock()
         existing = bag_files(bag) if bag.is_dir() else []
         run: Any = None
         if existing and not self.resume:
@@ -188,10 +180,25 @@ class EvolutionRun:
                         + "".join(f"; {note}" for note in repaired))
         return writer
 
-    def _lock(self) -> None:
-        """Hold the run directory for this process (an flock on OUT/run.lock, released when
-        the process ends, even by kill -9): a second process on the same run -- a --resume
-        while the first still writes -- is refused, naming the holder."""
+    def lock(self) -> None:
+        """Claim the run directory for this process (an flock on OUT/run.lock, released when
+        the run ends or the process does, even by kill -9): a second process on the same run
+        -- a --resume while the first still writes -- is refused, naming the holder. ``run``
+        claims it; call this first to be refused before starting workers. RunError for a
+        directory that is not a run's or is held."""
+        if self._lock_handle is not None:
+            return
+        if self.out.exists() and not self.out.is_dir():
+            raise RunError(f"{self.out} is a file, not a run directory")
+        others = sorted(p.name for p in self.out.iterdir()
+                        if p.name not in RUN_ENTRIES) if self.out.is_dir() else []
+        if others:
+            raise RunError(f"{self.out} holds other files ({', '.join(others[:3])}"
+                           f"{', ...' if len(others) > 3 else ''}), not a run: choose a new or "
+                           f"empty directory")
+        if not self.resume and (self.out / "bag").is_dir() and bag_files(self.out / "bag"):
+            raise RunError(f"{self.out} already holds a run: use --resume to continue it or "
+                           f"choose another output directory")
         self.out.mkdir(parents=True, exist_ok=True)
         handle = open(self.out / LOCK_FILE, "a+")  # noqa: SIM115 - held until the run ends
         try:
@@ -209,7 +216,8 @@ class EvolutionRun:
         handle.flush()
         self._lock_handle = handle
 
-    def _unlock(self) -> None:
+    def unlock(self) -> None:
+        """Let the run directory go (``run`` does at its end; safe to call twice)."""
         handle, self._lock_handle = self._lock_handle, None
         if handle is not None:
             fcntl.flock(handle, fcntl.LOCK_UN)
@@ -258,7 +266,7 @@ class EvolutionRun:
         try:
             writer = self._prepare()
         except BaseException:
-            self._unlock()
+            self.unlock()
             raise
         ea = MuPlusLambda(self.cfg.evolution, self.seed, self._init, self._crossover,
                           self._mutate)
@@ -312,7 +320,7 @@ class EvolutionRun:
             try:
                 writer.close()
             finally:
-                self._unlock()
+                self.unlock()
         best, best_f = ea.best
         return {"mode": self.mode, "seed": self.seed, "generations": ea.generation,
                 "robots_built": ea.robots_built, "evaluations": self.evaluations,
