@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from tol_controller.checks import shown
 from tol_controller.steering import side_of
 
 CORE, BRICK, HINGE = "core", "brick", "hinge"
@@ -191,11 +193,21 @@ def _tree_path(faces: tuple[str, ...], key: str | None = None) -> str:
     return ".".join(parts)
 
 
+def _unknown(name: Any) -> str:
+    """A key or face the description should not have, as it goes into a path: as it is when it
+    is a plain word, else its repr cut short (a 10 MB key, a newline or a lone surrogate must
+    not reach a log line raw)."""
+    if isinstance(name, str) and len(name) <= 60 and re.fullmatch(r"[A-Za-z0-9_-]+", name):
+        return name
+    return shown(name)
+
+
 def _check_int(value: Any, path: str, what: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise BodyError(path, f"{what} must be a number, got {type(value).__name__} {value!r}")
+        raise BodyError(path, f"{what} must be a number, got {type(value).__name__} "
+                              f"{shown(value)}")
     if isinstance(value, float) and (not math.isfinite(value) or value != int(value)):
-        raise BodyError(path, f"{what} must be a whole number of degrees, got {value!r}")
+        raise BodyError(path, f"{what} must be a whole number of degrees, got {shown(value)}")
     return int(value)
 
 
@@ -203,18 +215,20 @@ def _module_type(raw: Any, faces: tuple[str, ...], path: str, root: bool) -> str
     """The checked type of one raw module: a mapping with known keys, the core at the root
     only."""
     if not isinstance(raw, Mapping):
-        raise BodyError(path, f"a module must be a mapping, got {type(raw).__name__} {raw!r}")
+        raise BodyError(path, f"a module must be a mapping, got {type(raw).__name__} "
+                              f"{shown(raw)}")
     allowed = _ROOT_KEYS if root else _MODULE_KEYS
     unknown = sorted(set(map(str, raw.keys())) - allowed)
     if unknown:
-        raise BodyError(_tree_path(faces, unknown[0]),
-                        f"unknown key {unknown[0]!r} (expected {', '.join(sorted(allowed))})")
+        raise BodyError(_tree_path(faces, _unknown(unknown[0])),
+                        f"unknown key {shown(unknown[0])} (expected "
+                        f"{', '.join(sorted(allowed))})")
     mtype = raw.get("type")
     if mtype is None:
         raise BodyError(_tree_path(faces, "type"), "missing module type")
-    if mtype not in MODULE_TYPES:
+    if not isinstance(mtype, str) or mtype not in MODULE_TYPES:
         raise BodyError(_tree_path(faces, "type"),
-                        f"unknown module type {mtype!r} (expected core, brick or hinge)")
+                        f"unknown module type {shown(mtype)} (expected core, brick or hinge)")
     if root and mtype != CORE:
         raise BodyError(_tree_path(faces, "type"), f"the root must be the core, not {mtype!r}")
     if not root and mtype == CORE:
@@ -233,7 +247,8 @@ def _placement(raw: Mapping[str, Any], mtype: str, parent: Module | None, face: 
         return 0, np.eye(3), (0, 0, 0), 0
     rotation = _check_int(raw.get("rotation", 0), where, "rotation")
     if rotation not in ROTATIONS:
-        raise BodyError(where, f"rotation must be one of 0, 90, 180, 270 degrees, got {rotation}")
+        raise BodyError(where, f"rotation must be one of 0, 90, 180, 270 degrees, got "
+                               f"{shown(rotation)}")
     return (rotation, child_orientation(parent_rot, face, rotation),
             face_cell(parent.cell, parent_rot, face), parent.depth + 1)
 
@@ -249,8 +264,8 @@ def _children(raw: Mapping[str, Any], mtype: str, faces: tuple[str, ...]) -> lis
                         f"{type(children).__name__}")
     for child_face in children:
         if child_face not in FACES[mtype]:
-            raise BodyError(_tree_path(faces + (str(child_face),)),
-                            f"a {mtype} has no face {child_face!r} "
+            raise BodyError(_tree_path(faces + (_unknown(child_face),)),
+                            f"a {mtype} has no face {shown(child_face)} "
                             f"(faces: {', '.join(FACES[mtype])})")
     return [(f, children[f]) for f in FACES[mtype] if children.get(f) is not None]
 
@@ -315,40 +330,104 @@ def _finish(name: str, modules: list[Module]) -> Body:
     return Body(name, tuple(modules), tuple(joints), tuple(pairs))
 
 
+_MISSING = object()
+
+
 def tree_from_modules(modules: Sequence[Mapping[str, Any] | Any]) -> dict[str, Any]:
     """The nested tree of a body flattened breadth-first (each module names its parent by
     index; the core first with parent -1), as in tol_msgs/Body. Accepts mappings or objects
     with parent/face/type/rotation fields; parse_body validates the result."""
 
-    def get(m: Any, key: str) -> Any:
-        return m[key] if isinstance(m, Mapping) else getattr(m, key)
+    def get(m: Any, key: str, where: str, default: Any = _MISSING) -> Any:
+        try:
+            return m[key] if isinstance(m, Mapping) else getattr(m, key)
+        except (KeyError, AttributeError, TypeError):
+            if default is not _MISSING:
+                return default
+            raise BodyError(f"{where}.{key}", f"missing (a module has parent, face, type and "
+                                              f"rotation; got {shown(m)})") from None
 
+    def integer(value: Any, path: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+                isinstance(value, float) and not (math.isfinite(value) and value == int(value))):
+            raise BodyError(path, f"must be an integer, got {shown(value)}")
+        return int(value)
+
+    if isinstance(modules, (str, bytes)) or not isinstance(modules, Sequence):
+        raise BodyError("modules", f"must be a list of modules, got {shown(modules)}")
     if not modules:
         raise BodyError("modules", "a flattened body needs at least the core")
     nodes: list[dict[str, Any]] = []
     for k, m in enumerate(modules):
         where = f"modules[{k}]"
-        node: dict[str, Any] = {"type": get(m, "type"), "children": {}}
-        parent = int(get(m, "parent"))
+        node: dict[str, Any] = {"type": get(m, "type", where), "children": {}}
+        parent = integer(get(m, "parent", where), f"{where}.parent")
         if k == 0:
             if parent != -1 or node["type"] != CORE:
                 raise BodyError(where, "modules[0] must be the core with parent -1")
-            rotation = m.get("rotation", 0) if isinstance(m, Mapping) else m.rotation
-            if int(rotation) != 0:     # kept, so parse_body refuses it (it was dropped here)
-                node["rotation"] = int(rotation)
+            rotation = integer(get(m, "rotation", where, 0), f"{where}.rotation")
+            if rotation != 0:     # kept, so parse_body refuses it (it was dropped here)
+                node["rotation"] = rotation
         else:
-            node["rotation"] = int(get(m, "rotation"))
+            node["rotation"] = integer(get(m, "rotation", where), f"{where}.rotation")
             if not 0 <= parent < k:
                 raise BodyError(f"{where}.parent", f"parent {parent} must be the index of an "
                                                    f"earlier module (0..{k - 1})")
             siblings = nodes[parent]["children"]
-            face = get(m, "face")
+            face = get(m, "face", where)
+            if not isinstance(face, str):
+                raise BodyError(f"{where}.face", f"must be a face name, got {shown(face)}")
             if face in siblings:
-                raise BodyError(f"{where}.face", f"face {face!r} of modules[{parent}] is "
+                raise BodyError(f"{where}.face", f"face {shown(face)} of modules[{parent}] is "
                                                  f"used twice")
             siblings[face] = node
         nodes.append(node)
     return nodes[0]
+
+
+class _RepeatedKey(ValueError):
+    pass
+
+
+def _repeated(key: Any) -> _RepeatedKey:
+    return _RepeatedKey(f"key {shown(key)} appears twice in one mapping (the second would "
+                        f"silently replace the first: a child face named twice drops a module)")
+
+
+def _mapping_without_repeats(pairs: list[tuple[Any, Any]]) -> dict[Any, Any]:
+    out: dict[Any, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _repeated(key)
+        out[key] = value
+    return out
+
+
+_YAML_LOADER = None
+
+
+def _strict_yaml_loader():
+    """PyYAML's SafeLoader, refusing a key repeated in one mapping (it keeps the last)."""
+    global _YAML_LOADER
+    if _YAML_LOADER is None:
+        import yaml
+
+        class StrictLoader(yaml.SafeLoader):
+            def construct_mapping(self, node, deep=False):
+                seen = set()
+                for key_node, _ in node.value:
+                    key = self.construct_object(key_node, deep=deep)
+                    try:
+                        if key in seen:
+                            raise yaml.constructor.ConstructorError(
+                                None, None, str(_repeated(key)), key_node.start_mark)
+                        seen.add(key)
+                    except TypeError:   # an unhashable key: SafeLoader says so itself
+                        pass
+                return super().construct_mapping(node, deep)
+
+        _YAML_LOADER = StrictLoader
+    return _YAML_LOADER
 
 
 def read_structured_file(path: str | Path, what: str) -> Any:
@@ -370,20 +449,26 @@ def read_structured_file(path: str | Path, what: str) -> Any:
         import yaml
 
         try:
-            return yaml.safe_load(text)
+            return yaml.load(text, Loader=_strict_yaml_loader())
         except yaml.YAMLError as exc:
-            raise BodyError("", f"{p}: invalid YAML: {exc}") from None
+            raise BodyError("", f"{p}: invalid YAML: {str(exc)[:300]}") from None
         except RecursionError:
             raise BodyError("", f"{p}: nested too deeply to read (a body has at most "
                                 f"{MAX_MODULES} modules)") from None
+        except ValueError as exc:     # int(): a number of more than 4300 digits
+            raise BodyError("", f"{p}: a number that cannot be read ({exc})") from None
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_mapping_without_repeats)
     except json.JSONDecodeError as exc:
         raise BodyError("", f"{p}: invalid JSON at line {exc.lineno} column {exc.colno}: "
                             f"{exc.msg}") from None
+    except _RepeatedKey as exc:
+        raise BodyError("", f"{p}: {exc}") from None
     except RecursionError:
         raise BodyError("", f"{p}: nested too deeply to read (a body has at most "
                             f"{MAX_MODULES} modules)") from None
+    except ValueError as exc:         # int(): a number of more than 4300 digits
+        raise BodyError("", f"{p}: a number that cannot be read ({exc})") from None
 
 
 def load_body(path: str | Path) -> Body:

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from tol_controller.body import Body, BodyError, read_structured_file
+from tol_controller.checks import shown
 
 
 class BrainError(ValueError):
@@ -75,7 +76,7 @@ class Brain:
         w = np.asarray(weights, dtype=float).reshape(-1)
         n = len(body.joints)
         if w.size != n + len(body.pairs):
-            raise BrainError(f"brain: {w.size} weights for body {body.name!r}, which needs "
+            raise BrainError(f"brain: {w.size} weights for body {shown(body.name)}, which needs "
                              f"{n + len(body.pairs)} ({n} joints + {len(body.pairs)} pairs)")
         return cls(tuple(body.joint_names), body.pairs, w[:n], w[n:], body.name)
 
@@ -83,28 +84,30 @@ class Brain:
         """Raise BrainError naming the first difference between this brain and ``body``."""
         names = body.joint_names
         if list(self.joints) != names:
-            missing = [j for j in names if j not in self.joints]
-            extra = [j for j in self.joints if j not in names]
+            have, want = set(self.joints), set(names)
+            missing = [j for j in names if j not in have]
+            extra = [j for j in self.joints if j not in want]
             detail = []
             if missing:
-                detail.append(f"missing {', '.join(missing)}")
+                detail.append(f"missing {_names(missing)}")
             if extra:
-                detail.append(f"not in the body {', '.join(extra)}")
+                detail.append(f"not in the body {_names(extra)}")
             if not detail:
-                detail.append(f"order differs (body: {', '.join(names)})")
-            raise BrainError(f"brain does not fit body {body.name!r}: joints {'; '.join(detail)}")
+                detail.append(f"order differs (body: {_names(names)})")
+            raise BrainError(f"brain does not fit body {shown(body.name)}: joints "
+                             f"{'; '.join(detail)}")
         if tuple(self.pairs) != tuple(body.pairs):
             want = {(names[i], names[j]) for i, j in body.pairs}
             have = {(self.joints[i], self.joints[j]) for i, j in self.pairs}
             detail = []
             if want - have:
-                detail.append("missing " + ", ".join(f"{a}-{b}" for a, b in sorted(want - have)))
+                detail.append("missing " + _names([f"{a}-{b}" for a, b in sorted(want - have)]))
             if have - want:
                 detail.append("not neighbours in the body " +
-                              ", ".join(f"{a}-{b}" for a, b in sorted(have - want)))
+                              _names([f"{a}-{b}" for a, b in sorted(have - want)]))
             if not detail:
                 detail.append("order differs from the body's")
-            raise BrainError(f"brain does not fit body {body.name!r}: neighbour pairs "
+            raise BrainError(f"brain does not fit body {shown(body.name)}: neighbour pairs "
                              f"{'; '.join(detail)}")
 
     def to_dict(self) -> dict[str, Any]:
@@ -118,6 +121,12 @@ class Brain:
 
     def save(self, path: str | Path, **extra: Any) -> None:
         Path(path).write_text(json.dumps({**self.to_dict(), **extra}, indent=2) + "\n")
+
+
+def _names(names: list[str], most: int = 6) -> str:
+    """A few names of a list, each cut short, and how many more (a message stays a line)."""
+    text = ", ".join(n if len(n) <= 60 else shown(n) for n in names[:most])
+    return text + (f" and {len(names) - most} more" if len(names) > most else "")
 
 
 def parse_brain(data: Any) -> Brain:
@@ -138,10 +147,10 @@ def parse_brain(data: Any) -> Brain:
         raise BrainError("brain: pairs must be a list of [joint, joint]")
     for k, pair in enumerate(data["pairs"]):
         if not (isinstance(pair, list) and len(pair) == 2):
-            raise BrainError(f"brain: pairs[{k}] must be [joint, joint], got {pair!r}")
+            raise BrainError(f"brain: pairs[{k}] must be [joint, joint], got {shown(pair)}")
         for name in pair:
             if not isinstance(name, str) or name not in index:
-                raise BrainError(f"brain: pairs[{k}] names unknown joint {name!r}")
+                raise BrainError(f"brain: pairs[{k}] names unknown joint {shown(name)}")
         pairs.append((index[pair[0]], index[pair[1]]))
     for key in ("internal", "coupling"):
         values = data[key]
@@ -155,7 +164,7 @@ def parse_brain(data: Any) -> Brain:
             except OverflowError:
                 finite = False
             if not finite:
-                raise BrainError(f"brain: {key}[{i}] is {v!r:.40} (weights must be finite)")
+                raise BrainError(f"brain: {key}[{i}] is {shown(v)} (weights must be finite)")
     body_name = data.get("body", "")
     return Brain(tuple(joints), tuple(pairs), np.array(data["internal"], dtype=float),
                  np.array(data["coupling"], dtype=float),

@@ -11,18 +11,38 @@ from __future__ import annotations
 
 import math
 import numbers
+import reprlib
 from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 
 _SHOWN = 60  # characters of a bad value shown in a message (a 10 MB value makes no good line)
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = _SHOWN
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 4
+_REPR.maxlevel = 3
 
 
 def shown(value: Any) -> str:
-    """repr(value), cut to a readable length."""
-    text = repr(value)
+    """repr(value), cut to a readable length without building the whole of it (a huge list,
+    an integer of 5000 digits); always printable ASCII-safe text (repr escapes a lone
+    surrogate or a newline in a string)."""
+    if isinstance(value, int) and value.bit_length() > 128:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    try:
+        text = _REPR.repr(value)
+    except Exception:  # noqa: BLE001 - a value whose repr fails is still named
+        text = f"<a {type(value).__name__}>"
     return text if len(text) <= _SHOWN else text[:_SHOWN - 3] + "..."
+
+
+def _finite(value: Any) -> bool:
+    """math.isfinite, False for an integer beyond the float range (10**400) as well."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def fail(name: str, what: str, value: Any) -> ValueError:
@@ -48,7 +68,7 @@ def require_number(name: str, value: Any, minimum: float | None = None,
                    strict: bool = False, maximum: float | None = None) -> float:
     """``value`` as a float if it is a finite number (not a bool) within the bounds:
     >= ``minimum`` (> with ``strict``) and <= ``maximum``."""
-    ok = is_real(value) and math.isfinite(value)
+    ok = is_real(value) and _finite(value)
     if ok and minimum is not None:
         ok = value > minimum if strict else value >= minimum
     if ok and maximum is not None:
@@ -91,7 +111,7 @@ def require_finite_vector(name: str, values: Any) -> np.ndarray:
     bad entry (``x0[3]: must be finite, got nan``)."""
     try:
         array = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise fail(name, "a vector of numbers", values) from None
     if array.ndim != 1:
         raise ValueError(f"{name}: must be a 1-D vector, got shape {array.shape}")

@@ -98,6 +98,9 @@ def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
     """
     if not all(math.isfinite(v) for v in (x, y, z, w)):
         return math.nan
+    big = max(abs(x), abs(y), abs(z), abs(w))
+    if big > 1e150:       # scaled first, so the norm cannot overflow
+        x, y, z, w = x / big, y / big, z / big, w / big
     norm = math.hypot(x, y, z, w)
     if not norm > 1e-9 or not math.isfinite(norm):
         return math.nan
