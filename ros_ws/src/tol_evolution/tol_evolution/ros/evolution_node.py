@@ -1,4 +1,5 @@
-"""An experiment over ROS workers: the `evolution_node` and the ROS half of `experiment`.
+"""Experiments over ROS workers: the `evolution_node` and the ROS half of `experiment` and
+`campaign`.
 
     ros2 run tol_evolution evolution_node --ros-args -p preset:=quick \\
         -p mode:=evolution_only -p seed:=1 -p workers:=2 -p out:=runs/quick-eo-1
@@ -13,13 +14,15 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from tol_evolution.ros.workers import RosWorkers, WorkerError
+from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
 from tol_evolution.run.evolution import EvolutionRun, RunError
 
@@ -33,17 +36,15 @@ def worker_params(cfg: ExperimentConfig) -> list[str]:
                       f"steering_exponent:={c.steering_exponent}"]
 
 
-def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, workers: int,
-                     out: str, resume: bool, discover: bool,
-                     log: Callable[[str], None]) -> dict:
+@contextmanager
+def worker_pool(node: Node, cfg: ExperimentConfig, workers: int, discover: bool, log_dir: str,
+                log: Callable[[str], None]) -> Iterator[RosWorkers]:
     """Start ``workers`` sim_nodes (and find running ones with ``discover``), wait until they
-    serve, run the experiment over them and stop the ones started here."""
+    serve, yield the pool, and stop the ones started here afterwards."""
     pool = RosWorkers(node)
-    run = EvolutionRun(cfg, mode, seed, out, pool, resume, log)
-    run.lock()   # a second process on this run is refused before it starts any worker
     try:
         if workers:
-            pool.spawn(workers, worker_params(cfg), log_dir=os.path.join(out, "workers"))
+            pool.spawn(workers, worker_params(cfg), log_dir=log_dir)
         if discover:
             pool.discover()
         if not pool.workers:
@@ -51,10 +52,48 @@ def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, wo
                               "running sim_node workers")
         pool.wait_ready()
         log(f"{len(pool.workers)} workers: {', '.join(w.name for w in pool.workers)}")
-        return run.run()
+        yield pool
     finally:
         pool.close()
+
+
+def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, workers: int,
+                     out: str, resume: bool, discover: bool,
+                     log: Callable[[str], None]) -> dict:
+    """One run over a worker pool (see worker_pool); its directory is claimed first, so a
+    second process on the same run is refused before it starts any worker."""
+    run = EvolutionRun(cfg, mode, seed, out, None, resume, log)
+    run.lock()
+    try:
+        with worker_pool(node, cfg, workers, discover, os.path.join(out, "workers"),
+                         log) as pool:
+            run.backend = pool
+            return run.run()
+    finally:
         run.unlock()
+
+
+def campaign_over_ros(campaign: Campaign, workers: int, discover: bool,
+                      ros_args: list[str]) -> dict:
+    """A campaign over one pool of sim_node workers, as a node named ``campaign``; a worker
+    problem is raised as RunError."""
+    campaign.claim()
+    rclpy.init(args=ros_args)
+    node = rclpy.create_node("campaign")
+    try:
+        with worker_pool(node, campaign.cfg, workers, discover,
+                         str(campaign.out / "workers"), campaign.log) as pool:
+            campaign.backend = pool
+            return campaign.run()
+    except WorkerError as exc:
+        raise RunError(str(exc)) from None
+    except ExternalShutdownException:
+        raise KeyboardInterrupt from None
+    finally:
+        campaign.release()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
 
 
 def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, workers: int, out: str,

@@ -1,0 +1,120 @@
+"""Run a whole campaign -- every method x repetition -- over one pool of workers, then analyse.
+
+    ros2 run tol_evolution campaign --preset quick --repetitions 5 --out runs/c1
+    ros2 run tol_evolution campaign --preset paper --methods evolution_learning \
+        --repetitions 10 --workers 0 --discover --out runs/paper    # workers on other hosts
+    ros2 run tol_evolution campaign ... --out runs/c1               # again: resumes
+
+Every run (``OUT/<method>-seed<k>``, seeds 1..N) runs at once over the shared workers, so none
+sits idle while one run is short of work (tol_evolution.run.campaign). One progress line for
+the whole campaign every 10 s; at the end one line per run, the analysis (tol_analysis's
+`analyze` on OUT, into OUT/analysis) and, as the last stdout line, a JSON summary. Given the
+same --out again, the campaign resumes every run where it stopped (kill -9 included); a
+finished one replays from its bag in seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from tol_evolution.cli.executables import executable
+from tol_evolution.cli.experiment import split_ros_args
+from tol_evolution.run.campaign import Campaign
+from tol_evolution.run.config import MODES, ConfigError, load_config
+from tol_evolution.run.evolution import RunError
+
+
+def parser(prog: str = "campaign") -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
+    ap.add_argument("--preset", default="quick", help="quick (default), paper or a YAML file")
+    ap.add_argument("--methods", nargs="+", default=list(MODES), choices=list(MODES),
+                    help="methods to run (default: both)")
+    ap.add_argument("--repetitions", type=int, default=5, help="seeds per method (5)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="sim_node workers to start here (default: one per core; 0: only "
+                         "discovered ones)")
+    ap.add_argument("--discover", action="store_true",
+                    help="also use the run_trials workers on the ROS graph (other hosts)")
+    ap.add_argument("--in-process", action="store_true",
+                    help="run the trials in this process, without ROS (debugging)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="campaign directory (default: runs/<timestamp>); the same again "
+                         "resumes")
+    ap.add_argument("--no-analysis", action="store_true", help="skip the analysis at the end")
+    ap.add_argument("--no-robots", action="store_true", help="no rendered robot pictures")
+    return ap
+
+
+def analyse(out: Path, no_robots: bool) -> str:
+    """tol_analysis's `analyze` on the campaign (a separate package: run as its executable);
+    returns where the report is."""
+    cmd = [executable("tol_analysis", "analyze"), str(out), "--out", str(out / "analysis")]
+    proc = subprocess.run(cmd + (["--no-robots"] if no_robots else []),
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RunError(f"the analysis failed:\n{proc.stderr[-3000:]}")
+    return proc.stdout.strip().splitlines()[-1]
+
+
+def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
+    ap = parser(prog)
+    own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
+    args = ap.parse_args(own)
+    if args.repetitions < 1:
+        ap.error("--repetitions must be >= 1")
+    if args.workers < 0:
+        ap.error("--workers must be >= 0")
+    if args.workers == 0 and not (args.discover or args.in_process):
+        ap.error("--workers 0 needs --discover (workers on other hosts)")
+    try:
+        cfg = load_config(args.preset)
+    except (ConfigError, FileNotFoundError, ValueError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    out = args.out or Path("runs") / datetime.now().strftime("%Y-%m-%dT%H-%M-%S")
+    try:
+        campaign = Campaign(cfg, args.methods, args.repetitions, out, None,
+                            log=lambda line: print(line, flush=True))
+        workers = "in this process" if args.in_process else (
+            f"{args.workers} workers" + (" + discovered ones" if args.discover else ""))
+        print(f"{prog}: preset {cfg.name}, {args.repetitions} repetitions of "
+              f"{', '.join(args.methods)} ({len(campaign.runs)} runs at once, at most "
+              f"{campaign.trials_total} trials), {workers}, into {out}", flush=True)
+        started = time.monotonic()
+        if args.in_process:
+            from tol_evolution.run.scheduler import InProcessBackend
+            from tol_sim.trial import TrialRunner
+
+            campaign.backend = InProcessBackend(
+                TrialRunner(cfg.physics_settings(), cfg.controller_settings()))
+            summary = campaign.run()
+        else:
+            from tol_evolution.ros.evolution_node import campaign_over_ros
+
+            summary = campaign_over_ros(campaign, args.workers, args.discover, ros_args)
+        for r in summary["runs"]:
+            print(f"  {r['name']:32} best fitness {r['best_fitness']:.4f}, "
+                  f"{r['robots_built']} robots, {r['trials']} trials "
+                  f"({r['trials_replayed']} replayed)", flush=True)
+        if not args.no_analysis:
+            summary["report"] = analyse(out, args.no_robots)
+            print(f"report: {summary['report']}", flush=True)
+        print(f"{prog}: runs{'' if args.no_analysis else ' and analysis'} took "
+              f"{(time.monotonic() - started) / 60:.1f} min", flush=True)
+    except (RunError, ConfigError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        raise SystemExit(130) from None
+    print(json.dumps(summary))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,293 @@
+"""A campaign: every (method, seed) run of an experiment over one shared pool of workers.
+
+    campaign = Campaign(load_config("quick"), ["evolution_only", "evolution_learning"],
+                        repetitions=5, out_dir="runs/c1", backend=pool)
+    summary = campaign.run()          # {"runs": [...], "trials": ..., "wall_time": ...}
+
+Running the runs one after another leaves workers idle whenever a run is short of work (the
+end of every generation, and all of an Evolution Only run). Here every run of the campaign runs
+at once, in its own thread, each with its own EvolutionRun and Scheduler, all sending their
+batches to one backend through a SharedBackend: a worker that one run cannot use takes another
+run's batch. Each run writes its own run directory (``OUT/<mode>-seed<k>``), exactly as
+``experiment`` would -- a run's results do not depend on which worker ran which batch (see
+run/scheduler.py), so each run's bag holds what running it alone gives.
+
+The campaign directory holds ``campaign.json`` (methods, repetitions, the resolved config) and
+the run directories; running the same campaign into it again resumes every run (a finished one
+replays from its bag in seconds), so a campaign killed at any moment continues where it stopped.
+Threads, not processes: the work is in the workers; the runs' own work (decoding genomes,
+scoring, recording) is small next to the trials (measured: ``scripts/bench --scheduler``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tol_evolution.run.config import ExperimentConfig, config_to_dict, validate_mode
+from tol_evolution.run.evolution import EvolutionRun, RunError
+from tol_evolution.run.scheduler import Backend, Finished
+
+CAMPAIGN_FILE = "campaign.json"
+
+
+def run_name(mode: str, seed: int) -> str:
+    return f"{mode}-seed{seed}"
+
+
+class SharedBackend:
+    """One backend shared by several threads, each through its own ``view()``.
+
+    A pump thread polls the backend and hands each finished ticket to the view that sent it;
+    every call into the backend (free, submit, poll) happens under one lock, so a backend that
+    is not thread-safe (rclpy clients, RosWorkers) is only ever used by one thread at a time.
+    A view sees the backend's free slots less the batches already waiting; two views may both
+    see the last slot, so a batch without a slot waits here and goes out as soon as one is
+    free (the backend is never asked to take more than it has)."""
+
+    def __init__(self, backend: Backend, poll_interval: float = 0.02) -> None:
+        self.backend = backend
+        self.poll_interval = poll_interval
+        self._lock = threading.Lock()
+        self._tickets = iter(range(1 << 62))
+        self._owners: dict[int, tuple[_View, int]] = {}
+        self._pending: deque[tuple[int, Any]] = deque()     # (ticket, batch) without a slot
+        self._stop = threading.Event()
+        self._error: BaseException | None = None
+        self._pump = threading.Thread(target=self._run_pump, name="backend-pump", daemon=True)
+        self._pump.start()
+
+    def view(self) -> _View:
+        return _View(self)
+
+    def _run_pump(self) -> None:
+        while not self._stop.is_set():
+            try:
+                with self._lock:
+                    done = self.backend.poll(self.poll_interval if self._owners else 0.0)
+                    owners = [self._owners.pop(t) for t, _, _ in done]
+                    self._fill()
+            except BaseException as exc:  # noqa: BLE001 - handed to every view's next call
+                self._error = exc
+                return
+            for (view, local), (_, outcome, worker) in zip(owners, done, strict=True):
+                view._deliver((local, outcome, worker))
+            if not owners:
+                time.sleep(self.poll_interval)
+
+    def _fill(self) -> None:
+        """Send waiting batches while the backend has free slots (call under the lock)."""
+        while self._pending and self.backend.free() > 0:
+            ticket, batch = self._pending.popleft()
+            try:
+                self.backend.submit(ticket, batch)
+            except BaseException as exc:  # noqa: BLE001 - it belongs to the run that sent it
+                view, _ = self._owners.pop(ticket)
+                view._fatal = exc
+
+    def _check(self) -> None:
+        if self._error is not None:
+            raise RuntimeError(f"the shared backend failed: {self._error!r}") from self._error
+
+    def close(self) -> None:
+        self._stop.set()
+        self._pump.join(timeout=5.0)
+
+
+class _View:
+    """The Backend protocol for one run of a SharedBackend."""
+
+    def __init__(self, shared: SharedBackend) -> None:
+        self.shared = shared
+        self._inbox: list[Finished] = []
+        self._ready = threading.Condition()
+        self._fatal: BaseException | None = None   # raised by the backend for this view
+
+    def _raise(self) -> None:
+        self.shared._check()
+        if self._fatal is not None:
+            exc, self._fatal = self._fatal, None
+            raise exc
+
+    def free(self) -> int:
+        self._raise()
+        with self.shared._lock:
+            return self.shared.backend.free() - len(self.shared._pending)
+
+    def submit(self, ticket: int, batch: Any) -> None:
+        s = self.shared
+        with s._lock:
+            global_ticket = next(s._tickets)
+            s._owners[global_ticket] = (self, ticket)
+            s._pending.append((global_ticket, batch))
+            s._fill()
+        self._raise()
+
+    def _deliver(self, item: Finished) -> None:
+        with self._ready:
+            self._inbox.append(item)
+            self._ready.notify()
+
+    def poll(self, timeout: float) -> list[Finished]:
+        self._raise()
+        with self._ready:
+            if not self._inbox:
+                self._ready.wait(timeout)
+            done, self._inbox = self._inbox, []
+        return done
+
+
+@dataclass
+class RunState:
+    mode: str
+    seed: int
+    out: Path
+    run: EvolutionRun | None = None
+    summary: dict[str, Any] | None = None
+    error: str = ""
+    thread: threading.Thread | None = None
+    log: list[str] = field(default_factory=list)
+
+
+class Campaign:
+    """Every (mode, seed 1..repetitions) run of ``config`` at once over ``backend``; see the
+    module docstring. ``log`` gets one progress line about every ``progress_every`` s and the
+    runs' events (worker failures, resumes, repairs), prefixed with the run's name."""
+
+    def __init__(self, config: ExperimentConfig, modes: list[str], repetitions: int,
+                 out_dir: str | Path, backend: Backend, log: Callable[[str], None] = print,
+                 progress_every: float = 10.0, brains_per_request: int = 1) -> None:
+        if not modes:
+            raise RunError("a campaign needs at least one method")
+        for m in modes:
+            validate_mode(m)
+        if len(set(modes)) != len(modes):
+            raise RunError(f"methods listed twice: {modes}")
+        if not isinstance(repetitions, int) or isinstance(repetitions, bool) or repetitions < 1:
+            raise RunError(f"repetitions must be an integer >= 1, got {repetitions!r}")
+        self.cfg, self.modes, self.repetitions = config, list(modes), repetitions
+        self.out = Path(out_dir)
+        self.backend, self.log = backend, log
+        self.progress_every = progress_every
+        self.brains_per_request = brains_per_request
+        self.info = {"methods": self.modes, "repetitions": repetitions,
+                     "config": config_to_dict(config)}
+        self.runs = [RunState(m, seed, self.out / run_name(m, seed))
+                     for seed in range(1, repetitions + 1) for m in self.modes]
+        self.trials_total = sum(config.trials_per_run(r.mode) for r in self.runs)
+
+    def _prepare(self) -> None:
+        """Create or check campaign.json: the same campaign resumes, another is refused."""
+        if self.out.exists() and not self.out.is_dir():
+            raise RunError(f"{self.out} is a file, not a campaign directory")
+        path = self.out / CAMPAIGN_FILE
+        if path.exists():
+            try:
+                recorded = json.loads(path.read_text())
+            except ValueError as exc:
+                raise RunError(f"{path} is not JSON ({exc})") from None
+            if recorded != json.loads(json.dumps(self.info)):
+                raise RunError(f"{self.out} holds another campaign (methods, repetitions or "
+                               f"config differ; see {path}): choose another --out")
+        elif self.out.is_dir() and any(self.out.iterdir()):
+            names = {run_name(r.mode, r.seed) for r in self.runs} | {"workers", "analysis"}
+            others = sorted(p.name for p in self.out.iterdir() if p.name not in names)
+            if others:
+                raise RunError(f"{self.out} holds other files ({', '.join(others[:3])}), not "
+                               f"a campaign: choose a new or empty directory")
+        self.out.mkdir(parents=True, exist_ok=True)
+        if not path.exists():
+            path.write_text(json.dumps(self.info, indent=2, sort_keys=True) + "\n")
+
+    def _thread(self, state: RunState) -> None:
+        try:
+            state.summary = state.run.run()
+        except BaseException as exc:  # noqa: BLE001 - reported by the campaign, by run name
+            state.error = f"{type(exc).__name__}: {exc}"
+
+    def progress_line(self, started: float) -> str:
+        done = replayed = 0
+        for r in self.runs:
+            if r.run is not None:
+                p = r.run.progress
+                done += p.trials_done
+                replayed += p.replayed
+        finished = sum(r.summary is not None for r in self.runs)
+        elapsed = time.monotonic() - started
+        rate = (done - replayed) / elapsed if elapsed > 0 else 0.0
+        left = max(0, self.trials_total - done)
+        eta = left / rate if rate > 0 else math.inf
+        eta_s = f"{eta / 60:.1f} min" if math.isfinite(eta) else "?"
+        return (f"campaign: trials {done}/{self.trials_total} ({rate:.1f}/s), runs done "
+                f"{finished}/{len(self.runs)}, ETA {eta_s}")
+
+    def claim(self) -> None:
+        """Check or write campaign.json and claim every run directory (run.lock): a campaign
+        that cannot start is refused here, before any worker starts. ``run`` calls it."""
+        if all(r.run is not None for r in self.runs):
+            return
+        self._prepare()
+        try:
+            for r in self.runs:
+                resume = (r.out / "bag").is_dir()
+                r.run = EvolutionRun(self.cfg, r.mode, r.seed, r.out, None, resume,
+                                     log=self._run_log(r),
+                                     brains_per_request=self.brains_per_request)
+                r.run.lock()
+        except BaseException:
+            self.release()
+            raise
+
+    def release(self) -> None:
+        for r in self.runs:
+            if r.run is not None:
+                r.run.unlock()
+
+    def run(self) -> dict[str, Any]:
+        """Run (or resume) every run to its end; raise RunError naming the runs that failed
+        (the others finish and are recorded all the same)."""
+        self.claim()
+        started = time.monotonic()
+        shared = SharedBackend(self.backend)
+        try:
+            for r in self.runs:
+                r.run.backend = shared.view()
+            for r in self.runs:
+                r.thread = threading.Thread(target=self._thread, args=(r,),
+                                            name=run_name(r.mode, r.seed), daemon=True)
+                r.thread.start()
+            last = time.monotonic()
+            while any(r.thread.is_alive() for r in self.runs):
+                for r in self.runs:
+                    r.thread.join(timeout=0.1)
+                if time.monotonic() - last >= self.progress_every:
+                    last = time.monotonic()
+                    self.log(self.progress_line(started))
+        finally:
+            shared.close()
+            self.release()
+        failed = [r for r in self.runs if r.summary is None]
+        if failed:
+            raise RunError("; ".join(f"{run_name(r.mode, r.seed)}: {r.error}"
+                                     for r in failed))
+        self.log(self.progress_line(started))
+        return {"out": str(self.out), "trials_total_max": self.trials_total,
+                "wall_time": time.monotonic() - started,
+                "runs": [{"name": run_name(r.mode, r.seed), **r.summary} for r in self.runs]}
+
+    def _run_log(self, r: RunState) -> Callable[[str], None]:
+        name = run_name(r.mode, r.seed)
+
+        def log(line: str) -> None:
+            # A run's own progress lines are folded into the campaign's; events pass through.
+            if not line.startswith("gen "):
+                self.log(f"{name}: {line}")
+
+        return log

@@ -1,0 +1,54 @@
+"""`campaign` over ROS: every run at once over one pool of spawned sim_node workers, killed
+with SIGKILL mid-way and run again into the same directory; each run must end holding what
+running it alone with `experiment` gives, and the analysis must be written."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+from pathlib import Path
+
+import pytest
+from rosproc import ROS2, ros_env
+from test_experiment import TINY, essence
+
+from tol_evolution.run.evolution import KILL_AFTER_ENV
+
+pytestmark = pytest.mark.ros
+MODES = ("evolution_only", "evolution_learning")
+
+
+def campaign(domain: int, out: Path, *extra: str, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([str(ROS2), "run", "tol_evolution", "campaign", "--preset", TINY,
+                           "--repetitions", "1", "--workers", "2", "--out", str(out),
+                           "--no-robots", *extra],
+                          env={**ros_env(domain), **(env or {})}, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_campaign_killed_and_run_again_ends_with_every_run_as_if_run_alone(ros_domain,
+                                                                         tmp_path):
+    out = tmp_path / "c"
+    killed = campaign(ros_domain, out, env={KILL_AFTER_ENV: "150"})
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
+    done = campaign(ros_domain, out)
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = done.stdout.strip().splitlines()
+    summary = json.loads(lines[-1])
+    assert [r["name"] for r in summary["runs"]] == [f"{m}-seed1" for m in MODES]
+    assert any(r["trials_replayed"] > 0 for r in summary["runs"])
+    assert any(line.startswith("campaign: trials ") and "runs done 2/2" in line
+               for line in lines)
+    assert Path(summary["report"]).is_file() and (out / "analysis" / "report.md").is_file()
+    assert sorted(p.name for p in out.iterdir()) == [
+        "analysis", "campaign.json", "evolution_learning-seed1", "evolution_only-seed1",
+        "workers"]
+    for mode in MODES:
+        alone = tmp_path / f"alone-{mode}"
+        proc = subprocess.run([str(ROS2), "run", "tol_evolution", "experiment", "--preset",
+                               TINY, "--mode", mode, "--seed", "1", "--workers", "2",
+                               "--out", str(alone)], env=ros_env(ros_domain),
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert essence(out / f"{mode}-seed1") == essence(alone), mode
