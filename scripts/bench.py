@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import cProfile
+import gc
+import heapq
+import itertools
 import math
 import os
+import pstats
 import signal
 import statistics
 import subprocess
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.stats import spearmanr
@@ -20,7 +27,18 @@ from tol_controller.controller import ControllerSettings
 from tol_controller.cpg import CpgNetwork
 from tol_controller.steering import LEFT, RIGHT
 from tol_evolution.genome.decode import DEFAULT_GAIT_SCALE, GaitScale
-from tol_evolution.run.fitness import TARGET_DIRECTIONS_RAD, mean_fitness, score_path, target_point
+from tol_evolution.run.assessment import Batch, directions_and_targets, score_batch
+from tol_evolution.run.fitness import (
+    TARGET_DIRECTIONS_DEG,
+    TARGET_DIRECTIONS_RAD,
+    TARGET_DISTANCE,
+    FitnessParams,
+    mean_fitness,
+    score_path,
+    target_point,
+)
+from tol_evolution.run.scheduler import Backend, Finished
+from tol_sim.outcome import SAMPLE_PERIOD, TrialOutcome
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
 
@@ -306,6 +324,445 @@ def orchestration(args) -> None:
           f"speed-up 2 workers vs 1: {one / rows['2 workers'][2]:.2f}x")
 
 
+# -- the Scheduler at scale: a fake backend of many workers -------------------------------------
+# A 50 s trial at ~150x real time (an evolved 10-module body runs at ~106x, the example robots at
+# 100-400x: see ./scripts/bench): the wall time a worker spends on one trial, before jitter.
+FAKE_SPEEDUP = 150.0
+
+
+def synthetic_paths(count: int, duration: float, seed: int = 3) -> list[np.ndarray]:
+    """Paths of the right shape (rows t, x, y, heading every 0.2 s: 251 for 50 s): a robot
+    starting at the origin facing +y, walking at 0-5 cm/s with a wandering heading. Read-only
+    (they are shared by many outcomes)."""
+    rng = np.random.default_rng(seed)
+    n = int(round(duration / SAMPLE_PERIOD)) + 1
+    t = np.arange(n) * SAMPLE_PERIOD
+    paths = []
+    for _ in range(count):
+        heading = (math.pi / 2 + rng.uniform(-0.03, 0.03) * t
+                   + np.cumsum(rng.normal(0.0, 0.05, n)))
+        step = rng.uniform(0.0, 0.05) * SAMPLE_PERIOD
+        x = np.concatenate([[0.0], np.cumsum(step * np.cos(heading[:-1]))])
+        y = np.concatenate([[0.0], np.cumsum(step * np.sin(heading[:-1]))])
+        path = np.column_stack([t, x, y, heading])
+        path.setflags(write=False)
+        paths.append(path)
+    return paths
+
+
+class FakeWorkers:
+    """The Scheduler's Backend protocol over ``workers`` simulated workers: no physics, only
+    time. Like RosWorkers, each worker holds up to ``depth`` requests and runs them one after
+    the other; a trial takes ``trial_time`` x a log-normal jitter (mean 1) of wall time, and a
+    request answers when its last trial is done, with synthetic outcomes (shared paths of the
+    right shape). A timer heap, no threads: ``submit`` computes when the request will be done,
+    ``poll`` sleeps until the next answer is due (or the timeout, as rclpy's spin_once) and
+    returns the due ones. A worker goes on with its next queued request whether or not the
+    orchestrator has polled, so idle time is only what the orchestrator causes: an empty queue.
+
+    Counts: ``busy`` (worker-seconds of trials), ``trials``, ``requests`` and ``cpu`` (its own
+    CPU time, to subtract from the orchestrator's)."""
+
+    def __init__(self, workers: int, trial_time: float, jitter: float = 0.25, depth: int = 2,
+                 seed: int = 0) -> None:
+        self.workers, self.depth = workers, depth
+        self.trial_time, self.jitter = trial_time, jitter
+        self.names = [f"/fake_{k}" for k in range(workers)]
+        self._rng = np.random.default_rng(seed)
+        self._load = [0] * workers
+        # Workers by the requests they hold (0 .. depth - 1): submit takes the least loaded.
+        self._by_load: list[dict[int, None]] = [dict.fromkeys(range(workers))]
+        self._by_load += [{} for _ in range(depth - 1)]
+        self._free = workers * depth
+        self._busy_until = [0.0] * workers
+        self._heap: list[tuple[float, int, int, int, Batch, np.ndarray]] = []
+        self._seq = itertools.count()
+        self._paths: dict[float, list[np.ndarray]] = {}
+        self.busy = 0.0
+        self.trials = self.requests = 0
+        self.cpu = 0.0
+
+    def free(self) -> int:
+        return self._free
+
+    def submit(self, ticket: int, batch: Batch) -> None:
+        c0 = time.thread_time()
+        if self._free <= 0:
+            raise RuntimeError("submit without a free slot")
+        load = next(k for k in range(self.depth) if self._by_load[k])
+        w = self._by_load[load].popitem()[0]
+        self._load[w] = load + 1
+        if load + 1 < self.depth:
+            self._by_load[load + 1][w] = None
+        self._free -= 1
+        s = self.jitter
+        times = self.trial_time * self._rng.lognormal(-s * s / 2, s, batch.size)
+        start = max(time.monotonic(), self._busy_until[w])
+        self._busy_until[w] = end = start + float(times.sum())
+        heapq.heappush(self._heap, (end, next(self._seq), ticket, w, batch, times))
+        self.cpu += time.thread_time() - c0
+
+    def _outcomes(self, batch: Batch, times: np.ndarray, worker: str) -> list[TrialOutcome]:
+        paths = self._paths.get(batch.duration)
+        if paths is None:
+            paths = self._paths[batch.duration] = synthetic_paths(64, batch.duration)
+        picks = self._rng.integers(len(paths), size=batch.size)
+        n_t = len(batch.targets)
+        return [TrialOutcome(paths[picks[k]], batch.targets[k % n_t], sim_time=batch.duration,
+                             wall_time=float(times[k]), extras={"worker": worker})
+                for k in range(batch.size)]
+
+    def poll(self, timeout: float) -> list[Finished]:
+        if self._heap:
+            wait = self._heap[0][0] - time.monotonic()
+            if wait > 0 and timeout > 0:
+                time.sleep(min(wait, timeout))
+        elif timeout > 0:
+            time.sleep(timeout)
+        c0 = time.thread_time()
+        now = time.monotonic()
+        done: list[Finished] = []
+        while self._heap and self._heap[0][0] <= now:
+            _, _, ticket, w, batch, times = heapq.heappop(self._heap)
+            load = self._load[w]
+            if load < self.depth:
+                del self._by_load[load][w]
+            self._load[w] = load - 1
+            self._by_load[load - 1][w] = None
+            self._free += 1
+            self.busy += float(times.sum())
+            self.trials += batch.size
+            self.requests += 1
+            done.append((ticket, self._outcomes(batch, times, self.names[w]), self.names[w]))
+        self.cpu += time.thread_time() - c0
+        return done
+
+
+def example_batch(duration: float, brains: int = 1) -> Batch:
+    """A batch of the spider (its shipped brain ``brains`` times) toward the paper's targets."""
+    path = resolve_robot_file("spider")
+    body, brain = load_body(path), load_brain(brain_file_for(path))
+    directions, targets = directions_and_targets(list(TARGET_DIRECTIONS_DEG), TARGET_DISTANCE)
+    return Batch(0, 0, 0, body, [brain] * brains, targets, directions, duration)
+
+
+def fake_alone(workers: int, trial_time: float, seconds: float, depth: int) -> str:
+    """The fake backend driven by the thinnest loop (no scheduling, scoring or recording): what
+    it sustains at ``workers`` and its own CPU per trial (must be far below the orchestrator's)."""
+    backend = FakeWorkers(workers, trial_time, depth=depth)
+    batch = example_batch(50.0)
+    tickets = itertools.count()
+    cpu0, t0 = time.process_time(), time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        while backend.free() > 0:
+            backend.submit(next(tickets), batch)
+        backend.poll(0.05)
+    while backend._heap:              # let the requests out finish (their busy time counts)
+        backend.poll(0.05)
+    wall, cpu = time.monotonic() - t0, time.process_time() - cpu0
+    return (f"fake backend alone, {workers} workers x {depth} requests of 3 trials: "
+            f"{backend.trials} trials in {wall:.1f} s ({backend.trials / wall:.0f}/s), "
+            f"utilisation {backend.busy / (workers * wall):.1%}, its CPU "
+            f"{1e6 * backend.cpu / backend.trials:.0f} us/trial (loop and all: "
+            f"{1e6 * cpu / backend.trials:.0f} us/trial)")
+
+
+@dataclass
+class SchedRow:
+    label: str
+    workers: int
+    runs: int
+    trials: int
+    wall: float
+    busy: float
+    cpu: float                      # orchestrator CPU (the fake backend's own excluded)
+    trial_time: float
+
+    @property
+    def ideal(self) -> float:
+        return self.busy / self.workers
+
+    def line(self) -> str:
+        demand = self.workers / self.trial_time
+        return (f"{self.label:9} {self.workers:7d} {self.runs:4d} {self.trials:7d} "
+                f"{self.wall:7.1f} {self.ideal:7.1f} {self.ideal / self.wall:6.1%} "
+                f"{1000 * self.cpu / self.trials:8.2f} {self.cpu / self.wall:6.2f} "
+                f"{self.trials / self.wall:8.0f} {demand:8.0f}")
+
+
+SCHED_HEADER = (f"{'config':9} {'workers':>7} {'runs':>4} {'trials':>7} {'wall s':>7} "
+                f"{'ideal s':>7} {'util':>6} {'CPU ms/t':>8} {'cores':>6} {'trials/s':>8} "
+                f"{'demand/s':>8}")
+
+
+def sched_configs(args, workers: int) -> tuple[Any, Any]:
+    """(one run's config, a campaign run's config) for ``workers``: both with 50 s trials and
+    RevDEknn X = args.learn_population, g = args.learn_iterations. One run: a population of
+    workers / 2 robots (X requests each: more than the workers' slots), workers / 4 offspring,
+    one offspring generation. Campaign: quick-sized runs (12 + 6 robots)."""
+    from tol_evolution.run.config import load_config
+
+    common = {"trial": {"duration": DURATION}, "fitness": {"min_progress": 0.10},
+              "learning": {"population": args.learn_population,
+                           "iterations": args.learn_iterations}}
+    one = load_config("quick", {**common, "evolution": {
+        "population": max(4, workers // 2), "offspring": max(2, workers // 4),
+        "generations": 1}})
+    each = load_config("quick", {**common, "evolution": {
+        "population": 12, "offspring": 6, "generations": 1}})
+    return one, each
+
+
+def sched_measure(label: str, workers: int, runs: int, backend: FakeWorkers, go) -> SchedRow:
+    gc.collect()
+    cpu0, bcpu0, t0 = time.process_time(), backend.cpu, time.monotonic()
+    go()
+    wall = time.monotonic() - t0
+    cpu = time.process_time() - cpu0 - (backend.cpu - bcpu0)
+    return SchedRow(label, workers, runs, backend.trials, wall, backend.busy, cpu,
+                    backend.trial_time)
+
+
+def one_run(cfg, backend: Backend, out: Path) -> None:
+    from tol_evolution.run.evolution import EvolutionRun
+
+    EvolutionRun(cfg, "evolution_learning", 1, out, backend, log=lambda _: None).run()
+
+
+def campaign_reps(workers: int) -> int:
+    """Seeds of both methods: ~120 requests per learning run at its start, 2 slots a worker."""
+    return max(1, workers // 32)
+
+
+def campaign_run(cfg, reps: int, backend: Backend, out: Path, campaign_cls=None) -> None:
+    from tol_evolution.run.campaign import Campaign
+
+    cls = campaign_cls or Campaign
+    cls(cfg, ["evolution_learning", "evolution_only"], reps, out, backend,
+        log=lambda _: None).run()
+
+
+def recorder_bench(records: int, duration: float) -> list[str]:
+    """The bag writer's and reader's raw throughput on /trials records with full paths; the
+    scoring and record building of the same trials apart."""
+    import tempfile
+
+    from tol_evolution.bag.reader import read_run
+    from tol_evolution.bag.recorder import BagWriter
+    from tol_evolution.bag.records import trial_record
+
+    batch = example_batch(duration, brains=1)
+    fake = FakeWorkers(1, 0.0)
+    fitness = FitnessParams()
+    answers = [fake._outcomes(batch, np.zeros(batch.size), "/fake_0")
+               for _ in range(-(-records // batch.size))]
+    records = len(answers) * batch.size
+    t0 = time.perf_counter()
+    scores = [s for outs in answers for s in score_batch(batch, outs, fitness)]
+    t_score = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    dicts = [trial_record(s) for s in scores]
+    t_dict = time.perf_counter() - t0
+    lines = []
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / "bag"
+        writer = BagWriter(bag)
+        writer.write("/trials", dicts[0])      # schema, channel and encoder built once
+        cdr = len(writer._topic("/trials").encode(dicts[0]))
+        t0 = time.perf_counter()
+        for d in dicts[1:]:
+            writer.write("/trials", d)
+        writer.close()
+        t_write = time.perf_counter() - t0
+        size = (bag / "bag_0.mcap").stat().st_size
+        t0 = time.perf_counter()
+        run = read_run(bag)
+        t_read = time.perf_counter() - t0
+        if len(run.trials) != records:
+            raise RuntimeError(f"{len(run.trials)} records read back of {records}")
+    n = records
+    lines.append(f"recorder: {n} /trials records, {len(outcomes[0].path)}-sample paths "
+                 f"({cdr / 1000:.1f} KB CDR each, {size / n / 1000:.2f} KB in the bag with "
+                 f"zstd chunks)")
+    lines.append(f"  score_batch  {1e3 * t_score / n:6.3f} ms/trial")
+    lines.append(f"  trial_record {1e3 * t_dict / n:6.3f} ms/trial (TrialScore -> dict)")
+    lines.append(f"  BagWriter    {1e3 * t_write / (n - 1):6.3f} ms/record: "
+                 f"{(n - 1) / t_write:6.0f} records/s, {size / t_write / 1e6:5.2f} MB/s to disk, "
+                 f"{cdr * (n - 1) / t_write / 1e6:5.2f} MB/s of CDR (encode, zstd, flush)")
+    lines.append(f"  read_run     {1e3 * t_read / n:6.3f} ms/record: {n / t_read:6.0f} "
+                 f"records/s (every CRC checked, decoded)")
+    return lines
+
+
+def ros_conversion(duration: float, reps: int = 200) -> str:
+    """What RosWorkers adds per trial in the orchestrator and the fake backend does not: the
+    request built and serialised, the answer deserialised and turned into outcomes."""
+    from geometry_msgs.msg import Point
+    from rclpy.serialization import deserialize_message, serialize_message
+    from tol_msgs.msg import PathSample, TrialResult
+    from tol_msgs.srv import RunTrials
+
+    from tol_evolution.ros.workers import batch_request, outcomes_from
+
+    batch = example_batch(duration)
+    fake = FakeWorkers(1, 0.0)
+    outs = fake._outcomes(batch, np.zeros(batch.size), "/fake_0")
+    resp = RunTrials.Response(ok=True, results=[
+        TrialResult(id=batch.label, target=Point(x=o.target[0], y=o.target[1]),
+                    path=[PathSample(t=r[0], x=r[1], y=r[2], heading=r[3]) for r in o.path],
+                    sample_period=SAMPLE_PERIOD, sim_time=duration, worker="/fake_0")
+        for o in outs])
+    data = serialize_message(resp)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        serialize_message(batch_request(batch))
+    t_req = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        outcomes_from(batch, deserialize_message(data, RunTrials.Response))
+    t_resp = time.perf_counter() - t0
+    n = reps * batch.size
+    return (f"ROS conversion (RosWorkers, not in the fake): request built + serialised "
+            f"{1e3 * t_req / n:.3f} ms/trial, answer ({len(data) / 1000:.1f} KB for "
+            f"{batch.size} trials) deserialised + outcomes_from {1e3 * t_resp / n:.3f} ms/trial")
+
+
+WAITS = ("sleep", "acquire", "wait", "join")
+
+
+def profile_report(stats: pstats.Stats, top: int) -> list[str]:
+    """Top functions by own time, waits left out, and the own time grouped by area."""
+    rows = []
+    for (file, line, name), (_, calls, tt, ct, _) in stats.stats.items():
+        if any(w in name for w in WAITS) and ("built-in" in name or "lock" in name
+                                              or file.endswith("threading.py")):
+            continue
+        rows.append((tt, ct, calls, file, line, name))
+    total = sum(r[0] for r in rows)
+    rows.sort(reverse=True)
+    lines = [f"  own CPU time under cProfile (waits left out): {total:.1f} s; top {top}:"]
+    for tt, ct, calls, file, line, name in rows[:top]:
+        where = "/".join(Path(file).parts[-2:]) if file != "~" else ""
+        lines.append(f"    {tt:6.2f} s {tt / total:5.1%} (cum {ct:6.2f} s) {calls:8d} calls  "
+                     f"{where}:{line}({name})")
+    areas: dict[str, float] = {}
+    for tt, _, _, file, _, name in rows:
+        areas[_area(file, name)] = areas.get(_area(file, name), 0.0) + tt
+    lines.append("  own time by area: " + ", ".join(
+        f"{a} {t / total:.0%}" for a, t in sorted(areas.items(), key=lambda kv: -kv[1])))
+    return lines
+
+
+AREAS = (("bench.py", "fake backend"), ("mcap_ros2", "CDR encode (mcap_ros2)"),
+         ("mcap/", "MCAP writer"), ("zstandard", "zstd"), ("/bag/", "recorder"),
+         ("sklearn", "RevDEknn (sklearn kNN)"), ("scipy", "RevDEknn (sklearn kNN)"),
+         ("optim/revde", "RevDEknn"), ("run/fitness", "scoring"), ("run/assessment", "scoring"),
+         ("outcome.py", "recorder"), ("scheduler.py", "Scheduler"),
+         ("campaign.py", "SharedBackend / Campaign"), ("genome/", "genomes (decode, NEAT)"),
+         ("tol_controller", "genomes (decode, NEAT)"), ("descriptors", "descriptors"),
+         ("numpy", "numpy"), ("threading", "threads"))
+
+
+def _area(file: str, name: str) -> str:
+    for key, area in AREAS:
+        if key in file:
+            return area
+    if file == "~":
+        return "builtins (" + ("numpy" if "numpy" in name else "python") + ")"
+    return "other"
+
+
+def profiled_campaign(cfg, reps: int, backend: FakeWorkers, out: Path) -> pstats.Stats:
+    """The campaign with every run thread and the SharedBackend's pump under cProfile."""
+    from tol_evolution.run import campaign as campaign_mod
+
+    profiles: list[cProfile.Profile] = []
+
+    def profiled(fn):
+        def run(*a, **kw):
+            p = cProfile.Profile()
+            profiles.append(p)
+            p.enable()
+            try:
+                return fn(*a, **kw)
+            finally:
+                p.disable()
+        return run
+
+    class Shared(campaign_mod.SharedBackend):
+        _run_pump = profiled(campaign_mod.SharedBackend._run_pump)
+
+    class Profiled(campaign_mod.Campaign):
+        _thread = profiled(campaign_mod.Campaign._thread)
+
+    original = campaign_mod.SharedBackend
+    campaign_mod.SharedBackend = Shared
+    try:
+        campaign_run(cfg, reps, backend, out, Profiled)
+    finally:
+        campaign_mod.SharedBackend = original
+    stats = pstats.Stats(profiles[0])
+    for p in profiles[1:]:
+        stats.add(p)
+    return stats
+
+
+def scheduler_bench(args) -> None:
+    """Scheduler, scoring and recording at 64-256 workers over a fake backend (see FakeWorkers):
+    one EvolutionRun, then a Campaign over the SharedBackend, then the recorder alone."""
+    import shutil
+    import tempfile
+
+    trial_time = DURATION / args.speedup
+    print(f"scheduler at scale: fake workers ({args.depth} requests each, 1 brain x 3 targets "
+          f"per request), 50 s trials at {args.speedup:g}x = {trial_time:.3f} s (log-normal "
+          f"jitter sigma {args.jitter:g}), 251-sample paths; RevDEknn X = "
+          f"{args.learn_population}, g = {args.learn_iterations}; bags written to a temp dir")
+    print("  " + fake_alone(max(args.workers), trial_time, 3.0, args.depth))
+    print("  " + ros_conversion(DURATION))
+    for line in recorder_bench(args.records, DURATION):
+        print("  " + line)
+    reps = " / ".join(str(campaign_reps(w)) for w in args.workers)
+    print(f"run = one EvolutionRun (evolution_learning; workers / 2 robots + workers / 4 "
+          f"offspring); campaign = both methods x {reps} seeds, quick-sized runs (12 + 6 "
+          f"robots) over one SharedBackend")
+    print("ideal = worker-seconds of trials / workers; util = ideal / wall; CPU ms/t = "
+          "orchestrator CPU per trial (fake backend excluded); cores = orchestrator CPU / wall; "
+          "demand/s = workers / trial time")
+    print(SCHED_HEADER, flush=True)
+    tmp = Path(tempfile.mkdtemp(prefix="tol-bench-"))
+    rows = []
+    try:
+        for w in args.workers:
+            one, each = sched_configs(args, w)
+            for label in ("run", "campaign"):
+                backend = FakeWorkers(w, trial_time, args.jitter, args.depth, seed=w)
+                out = tmp / f"{label}-{w}"
+                if label == "run":
+                    row = sched_measure(label, w, 1, backend,
+                                        lambda c=one, b=backend, o=out: one_run(c, b, o))
+                else:
+                    reps = campaign_reps(w)
+                    row = sched_measure(
+                        label, w, 2 * reps, backend,
+                        lambda c=each, r=reps, b=backend, o=out: campaign_run(c, r, b, o))
+                shutil.rmtree(out, ignore_errors=True)
+                rows.append(row)
+                print(row.line(), flush=True)
+        last = [r for r in rows if r.workers == max(args.workers)]
+        if args.profile or min(r.ideal / r.wall for r in last) < 0.9:
+            w = max(args.workers)
+            _, each = sched_configs(args, w)
+            backend = FakeWorkers(w, trial_time, args.jitter, args.depth, seed=w)
+            print(f"profile: the campaign at {w} workers under cProfile (every run thread and "
+                  f"the pump; cProfile slows Python code, so its wall time is not a figure)")
+            stats = profiled_campaign(each, campaign_reps(w), backend, tmp / "profiled")
+            for line in profile_report(stats, args.top):
+                print(line)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="Trial speed and physics-rate benchmarks")
     ap.add_argument("--robots", nargs="+", default=list(ROBOTS))
@@ -321,8 +778,27 @@ def main() -> None:
     ap.add_argument("--preset", default="quick")
     ap.add_argument("--mode", default="evolution_learning")
     ap.add_argument("--generations", type=int, default=1)
+    ap.add_argument("--scheduler", action="store_true",
+                    help="Scheduler, scoring and recording at 64-256 fake workers; the recorder")
+    ap.add_argument("--workers", type=int, nargs="+", default=[64, 128, 256],
+                    help="--scheduler: worker counts")
+    ap.add_argument("--speedup", type=float, default=FAKE_SPEEDUP,
+                    help="--scheduler: real-time factor of a fake 50 s trial")
+    ap.add_argument("--jitter", type=float, default=0.25,
+                    help="--scheduler: sigma of the log-normal trial-time jitter")
+    ap.add_argument("--depth", type=int, default=2,
+                    help="--scheduler: requests in flight per worker (RosWorkers: 2)")
+    ap.add_argument("--learn-population", type=int, default=10)
+    ap.add_argument("--learn-iterations", type=int, default=2)
+    ap.add_argument("--records", type=int, default=3000,
+                    help="--scheduler: /trials records for the recorder's throughput")
+    ap.add_argument("--profile", action="store_true",
+                    help="--scheduler: profile the largest campaign even at full utilisation")
+    ap.add_argument("--top", type=int, default=15)
     args = ap.parse_args()
-    if args.orchestration:
+    if args.scheduler:
+        scheduler_bench(args)
+    elif args.orchestration:
         orchestration(args)
     elif args.gaits:
         gaits(args)

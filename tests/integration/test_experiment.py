@@ -244,6 +244,41 @@ def test_a_resume_while_the_run_still_goes_is_refused_and_the_run_ends_intact(ro
     assert essence(out) == essence(reference[2][0])
 
 
+def test_discovered_workers_are_checked_and_a_pool_that_joins_mid_run_gets_work(ros_domain,
+                                                                                tmp_path,
+                                                                                reference):
+    """--discover: a sim_node with other physics is left out (it would give other results);
+    a worker_pool started while the run goes is found, checked and sent work; the run ends
+    identical to the reference."""
+    from rosproc import NodeProcess
+
+    odd = NodeProcess(ros_domain, "tol_sim", "sim_node", "--ros-args", "-r", "__ns:=/odd",
+                      "-p", "live:=false", "-p", "physics_rate:=120.0")
+    pool = None
+    try:
+        time.sleep(3.0)
+        out = tmp_path / "found"
+        proc = experiment(ros_domain, out, "evolution_learning", "--workers", "1",
+                          "--discover")
+        first = proc.stdout.readline()           # "1 workers: ...": discovery at start done
+        assert first.startswith("1 workers: /tol_worker_"), first
+        pool = NodeProcess(ros_domain, "tol_sim", "worker_pool", "--workers", "1",
+                           "--prefix", "/lab_pool")
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err[-3000:]
+        assert "worker /odd not used: physics_rate is 120.0, the run needs 240.0" in err, err
+        assert "worker /lab_pool_0 joined" in err, err
+        workers = {t.result.worker for t in read_run(out).trials}
+        assert "/lab_pool_0/sim_node" in workers and "/odd/sim_node" not in workers, workers
+        assert essence(out) == essence(reference[2][0])
+        assert "worker_pool: 1 sim_node workers: /lab_pool_0" in pool.output()
+    finally:
+        odd.kill()
+        if pool is not None:
+            pool.stop()
+            assert "worker_pool: stopped" in pool.output()
+
+
 def test_refuses_a_bad_config_and_an_occupied_run_directory(ros_domain, tmp_path, reference):
     bad = tmp_path / "bad.yaml"
     bad.write_text("base: quick\nlearning:\n  population: 2\n")

@@ -15,6 +15,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>tol_msgs</exec_depend>
   <exec_depend>tol_controller</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- From PyPI: the key is defined in packaging/rosdep.yaml (README, "On a stock ROS 2"). -->
   <exec_depend>python3-pybullet-pip</exec_depend>

@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_node = tol_sim.sim_node:main',
+            'worker_pool = tol_sim.worker_pool:main',
         ],
     },
 )

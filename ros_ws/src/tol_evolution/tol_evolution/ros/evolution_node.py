@@ -16,6 +16,7 @@ import json
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -27,13 +28,18 @@ from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config,
 from tol_evolution.run.evolution import EvolutionRun, RunError
 
 
-def worker_params(cfg: ExperimentConfig) -> list[str]:
-    """The physics and controller settings of the config, as sim_node parameters."""
+def worker_settings(cfg: ExperimentConfig) -> dict[str, Any]:
+    """The physics and controller settings of the config, by sim_node parameter name: every
+    physics setting (sim_node declares them all), so a worker's world is the config's."""
     c = cfg.controller_settings()
-    # Every physics setting (sim_node declares them all), so a worker's world is the config's.
-    physics = [f"{key}:={value!r}" for key, value in cfg.physics.items()]
-    return physics + [f"control_rate:={c.control_rate}", f"integrator:={c.integrator}",
-                      f"steering_exponent:={c.steering_exponent}"]
+    return {**dict(cfg.physics), "control_rate": c.control_rate, "integrator": c.integrator,
+            "steering_exponent": c.steering_exponent}
+
+
+def worker_params(cfg: ExperimentConfig) -> list[str]:
+    """worker_settings as ``name:=value`` arguments of a sim_node."""
+    return [f"{key}:={value!r}" if not isinstance(value, str) else f"{key}:={value}"
+            for key, value in worker_settings(cfg).items()]
 
 
 @contextmanager
@@ -46,7 +52,7 @@ def worker_pool(node: Node, cfg: ExperimentConfig, workers: int, discover: bool,
         if workers:
             pool.spawn(workers, worker_params(cfg), log_dir=log_dir)
         if discover:
-            pool.discover()
+            pool.discover(expected=worker_settings(cfg))
         if not pool.workers:
             raise WorkerError("no workers: use --workers N to start some or --discover to find "
                               "running sim_node workers")

@@ -18,10 +18,12 @@ import subprocess
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from ament_index_python.packages import get_package_prefix
 from geometry_msgs.msg import Point
+from rcl_interfaces.srv import GetParameters
 from rclpy import spin_once
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -72,6 +74,32 @@ def _die_with_parent() -> None:
 
 
 @dataclass
+class _Check:
+    """A worker found on the graph whose settings are being read."""
+
+    since: float
+    client: object = None
+    future: object = None
+
+
+def settings_problem(expected: dict[str, Any], names: list[str], response: Any) -> str:
+    """What differs between the settings a run needs and a worker's parameters (a
+    GetParameters response for ``names``), '' when nothing does."""
+    values = list(getattr(response, "values", []) or [])
+    if len(values) != len(names):
+        return f"it answered {len(values)} of {len(names)} settings"
+    for name, v in zip(names, values, strict=True):
+        got = {1: v.bool_value, 2: v.integer_value, 3: v.double_value,
+               4: v.string_value}.get(v.type)
+        want = expected[name]
+        same = (got is not None and not isinstance(got, str) and not isinstance(want, str)
+                and float(got) == float(want)) or got == want
+        if not same:
+            return f"{name} is {got!r}, the run needs {want!r}"
+    return ""
+
+
+@dataclass
 class _Call:
     future: object
     deadline: float
@@ -92,7 +120,9 @@ class _Worker:
     heard: bool = False            # it has reported on worker_status: watched by progress
     steps: int = -1                # physics steps it last reported
     progress_at: float = 0.0       # when its report last changed (monotonic)
+    heard_at: float = 0.0          # when it last reported at all
     busy_since: float = 0.0        # when its oldest request in flight was sent
+    away: bool = False             # found on the graph, then silent: unused until heard again
 
     def __post_init__(self) -> None:
         self.base = self.base or self.name
@@ -133,6 +163,15 @@ class RosWorkers:
         self.stall_timeout = stall_timeout
         self._done: list[tuple[int, list[TrialOutcome] | Exception, str]] = []
         self.log_dir: str | os.PathLike | None = None
+        # Discovery (see discover): what workers must be set to, the ones being checked, the
+        # ones left out, and how often the graph is looked at again while the run goes.
+        self._expected: dict[str, Any] = {}
+        self._checks: dict[str, _Check] = {}
+        self._rejected: set[str] = set()
+        self._looking = False
+        self._last_scan = 0.0
+        self.rediscover_every = 2.0
+        self._started = False
 
     # -- pool -------------------------------------------------------------------------
     def _watch(self, w: _Worker) -> None:
@@ -141,9 +180,10 @@ class RosWorkers:
 
         def on_status(msg: WorkerStatus, w: _Worker = w) -> None:
             steps = int(msg.steps)
+            now = time.monotonic()
             if steps != w.steps or not w.heard:
-                w.progress_at = time.monotonic()
-            w.heard, w.steps = True, steps
+                w.progress_at = now
+            w.heard, w.steps, w.heard_at = True, steps, now
 
         w.status_sub = self.node.create_subscription(WorkerStatus, f"{w.name}/worker_status",
                                                      on_status, qos_profile_sensor_data)
@@ -178,21 +218,76 @@ class RosWorkers:
             log.close()
         w.ready = False
 
-    def discover(self, wait: float = 5.0) -> list[str]:
-        """Add every RunTrials service on the graph as a worker (not started by us)."""
+    def discover(self, wait: float = 5.0, expected: dict[str, Any] | None = None,
+                 keep_looking: bool = True) -> list[str]:
+        """Add the RunTrials services on the graph as workers (not started here: other
+        processes, other hosts), and with ``keep_looking`` keep adding those that appear
+        later, while the run goes (checked every ``rediscover_every`` s in ``poll``).
+
+        ``expected`` (parameter name -> value: the run's physics and controller settings) is
+        checked against each worker's own parameters before it is used: a worker simulating
+        another world would give other results, so it is left out, with a warning naming the
+        setting. Returns the names of all workers."""
+        self._expected = dict(expected or {})
+        self._looking = keep_looking
         end = time.monotonic() + wait
         while time.monotonic() < end:
             self._spin(self.node, 0.1)
-        known = {w.name for w in self.workers}
+        self._scan()
+        end = time.monotonic() + max(wait, 5.0)
+        while self._checks and time.monotonic() < end:
+            self._spin(self.node, 0.05)
+            self._finish_checks()
+        return sorted(w.name for w in self.workers)
+
+    def _scan(self) -> None:
+        """Start checking every RunTrials service on the graph not known yet."""
+        self._last_scan = time.monotonic()
+        known = {w.name for w in self.workers} | set(self._checks) | self._rejected
         for service, types in self.node.get_service_names_and_types():
             if SERVICE_TYPE in types and service.endswith("/run_trials"):
                 name = service[: -len("/run_trials")]
                 if name not in known:
-                    self.workers.append(_Worker(name, self.node.create_client(RunTrials,
-                                                                              service)))
-                    self._watch(self.workers[-1])
-                    known.add(name)
-        return sorted(known)
+                    self._checks[name] = _Check(time.monotonic())
+
+    def _finish_checks(self) -> None:
+        """Advance the parameter checks of discovered workers; add those that pass."""
+        now = time.monotonic()
+        for name, check in list(self._checks.items()):
+            if not self._expected:
+                self._add_found(name)
+                del self._checks[name]
+                continue
+            if check.client is None:
+                check.client = self.node.create_client(GetParameters,
+                                                       f"{name}/sim_node/get_parameters")
+            if check.future is None and check.client.service_is_ready():
+                check.future = check.client.call_async(
+                    GetParameters.Request(names=list(self._expected)))
+            if check.future is not None and check.future.done():
+                problem = settings_problem(self._expected, list(self._expected),
+                                           check.future.result())
+                self.node.destroy_client(check.client)
+                del self._checks[name]
+                if problem:
+                    self._rejected.add(name)
+                    self.node.get_logger().warning(f"worker {name} not used: {problem}")
+                else:
+                    self._add_found(name)
+            elif now - check.since > 10.0:
+                self.node.destroy_client(check.client)
+                del self._checks[name]
+                self._rejected.add(name)
+                self.node.get_logger().warning(
+                    f"worker {name} not used: its settings could not be read in 10 s (no "
+                    f"{name}/sim_node/get_parameters service)")
+
+    def _add_found(self, name: str) -> None:
+        w = _Worker(name, self.node.create_client(RunTrials, f"{name}/run_trials"))
+        self._watch(w)
+        self.workers.append(w)
+        if self._started:
+            self.node.get_logger().info(f"worker {name} joined")
 
     def wait_ready(self, timeout: float = 60.0) -> None:
         end = time.monotonic() + timeout
@@ -208,6 +303,7 @@ class RosWorkers:
             self._spin(self.node, 0.1)
         for w in self.workers:
             w.ready = True
+        self._started = True
 
     # -- Backend ----------------------------------------------------------------------
     def free(self) -> int:
@@ -216,6 +312,18 @@ class RosWorkers:
     def _usable(self, w: _Worker) -> bool:
         if w.process is not None and w.process.poll() is not None:
             return False
+        if w.process is None:
+            # Found on the graph: one that went silent (its host gone) waits to be heard.
+            silent = w.heard and time.monotonic() - w.heard_at > self.stall_timeout
+            if silent and not w.away:
+                w.away = True
+                self.node.get_logger().warning(f"worker {w.name} went silent: not used until "
+                                               f"it reports again")
+            if w.away:
+                if not w.heard or silent:
+                    return False
+                w.away = False
+                self.node.get_logger().info(f"worker {w.name} is back")
         if not w.ready:
             w.ready = w.client.service_is_ready()
         return w.ready
@@ -246,6 +354,10 @@ class RosWorkers:
         Scheduler to send elsewhere."""
         self._spin(self.node, timeout)
         now = time.monotonic()
+        if self._checks:
+            self._finish_checks()
+        if self._looking and now - self._last_scan > self.rediscover_every:
+            self._scan()
         for w in self.workers:
             for ticket, call in list(w.calls.items()):
                 if call.future.done():
@@ -264,6 +376,9 @@ class RosWorkers:
                 if w.process is not None:  # ours: it may hang; start a fresh one
                     self._kill(w)
                     dead = True
+                else:                      # another host's: unused until it reports again
+                    w.away, w.heard = True, False
+                    self.node.get_logger().warning(f"{why}: not used until it reports again")
             if dead and w.process is not None:
                 self._restart(w)
         done, self._done = self._done, []

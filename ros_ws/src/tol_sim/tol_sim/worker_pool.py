@@ -1,0 +1,137 @@
+"""A pool of trial workers on this host, for experiments and campaigns run elsewhere.
+
+    ros2 run tol_sim worker_pool                       # one sim_node worker per core
+    ros2 run tol_sim worker_pool --workers 8 --ros-args -p physics_rate:=240.0
+
+Starts N ``sim_node`` processes (``live:=false``) in namespaces
+``/tol_pool_<host>_<pid>_<k>`` -- unique across hosts and pools -- passes them every
+``--ros-args`` argument (their physics and controller settings), starts one again when it dies,
+and stops them all on Ctrl-C or SIGTERM. An experiment or campaign with ``--discover`` finds
+them over DDS (the same ROS_DOMAIN_ID; SUBNET discovery or a discovery server, see the README),
+checks that their settings are the run's, and sends them work; it notices a pool that goes
+away (its workers stop reporting) and one that comes back. Nothing here uses rclpy: the pool is
+a process supervisor, the workers are the ROS nodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+RESTART_DELAY = 1.0     # s before a dead worker is started again (no busy loop on a crash)
+
+
+def pool_prefix(host: str | None = None, pid: int | None = None) -> str:
+    """``/tol_pool_<host>_<pid>``, the host name made a valid ROS name token."""
+    name = re.sub(r"[^A-Za-z0-9_]", "_", (host or socket.gethostname()).split(".")[0]) or "host"
+    if name[0].isdigit():
+        name = "h" + name
+    return f"/tol_pool_{name}_{os.getpid() if pid is None else pid}"
+
+
+def sim_node_executable() -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return os.path.join(get_package_prefix("tol_sim"), "lib", "tol_sim", "sim_node")
+
+
+class Pool:
+    """N sim_node processes kept alive until ``stop``."""
+
+    def __init__(self, count: int, prefix: str, ros_args: list[str],
+                 log_dir: Path | None = None, exe: str | None = None) -> None:
+        self.names = [f"{prefix}_{k}" for k in range(count)]
+        self.ros_args = ros_args
+        self.log_dir = log_dir
+        self.exe = exe or sim_node_executable()
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.restarts = 0
+
+    def _start(self, name: str) -> None:
+        args = [self.exe, "--ros-args", "-r", f"__ns:={name}", "-p", "live:=false",
+                *self.ros_args]
+        log = subprocess.DEVNULL
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            log = open(self.log_dir / f"{name.strip('/')}.log", "ab")  # noqa: SIM115
+        self.procs[name] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+                                            start_new_session=True)
+        if log is not subprocess.DEVNULL:
+            log.close()
+
+    def start(self) -> None:
+        for name in self.names:
+            self._start(name)
+
+    def check(self) -> list[str]:
+        """Start the workers that died again; returns a line per restart."""
+        lines = []
+        for name, proc in list(self.procs.items()):
+            if proc.poll() is not None:
+                self.restarts += 1
+                lines.append(f"worker {name} exited with code {proc.returncode}: starting it "
+                             f"again")
+                self._start(name)
+        return lines
+
+    def stop(self) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        end = time.monotonic() + 10.0
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=max(0.1, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    own, ros_args = argv, []
+    if "--ros-args" in argv:
+        k = argv.index("--ros-args")
+        own, ros_args = argv[:k], argv[k + 1:]
+    ap = argparse.ArgumentParser(prog="worker_pool", description=__doc__.split("\n")[0])
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="sim_node workers to run (default: one per core)")
+    ap.add_argument("--prefix", default=None,
+                    help="namespace prefix (default /tol_pool_<host>_<pid>)")
+    ap.add_argument("--log-dir", type=Path, default=None, help="one log file per worker")
+    args = ap.parse_args(own)
+    if args.workers < 1:
+        ap.error("--workers must be >= 1")
+    if args.prefix is not None and not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", args.prefix):
+        ap.error(f"--prefix must be a ROS namespace such as /lab_pool, got {args.prefix!r}")
+    pool = Pool(args.workers, args.prefix or pool_prefix(), ros_args, args.log_dir)
+    stopping = False
+
+    def stop(signum, _frame) -> None:
+        nonlocal stopping
+        stopping = True
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    pool.start()
+    print(f"worker_pool: {args.workers} sim_node workers: {', '.join(pool.names)}"
+          f"{' with ' + ' '.join(ros_args) if ros_args else ''}", flush=True)
+    try:
+        while not stopping:
+            time.sleep(RESTART_DELAY)
+            for line in pool.check():
+                print(f"worker_pool: {line}", flush=True)
+    finally:
+        pool.stop()
+    print(f"worker_pool: stopped ({pool.restarts} restarts)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
