@@ -356,15 +356,19 @@ class FakeWorkers:
     the other; a trial takes ``trial_time`` x a log-normal jitter (mean 1) of wall time, and a
     request answers when its last trial is done, with synthetic outcomes (shared paths of the
     right shape). A timer heap, no threads: ``submit`` computes when the request will be done,
-    ``poll`` sleeps until the next answer is due (or the timeout, as rclpy's spin_once) and
-    returns the due ones. A worker goes on with its next queued request whether or not the
-    orchestrator has polled, so idle time is only what the orchestrator causes: an empty queue.
+    ``poll`` sleeps until the next answer is due (or the timeout, as rclpy's spin_once does)
+    and returns the due ones. A worker goes on with its next queued request whether or not the
+    orchestrator has polled, so a worker idles only when the orchestrator left its queue empty.
 
-    Counts: ``busy`` (worker-seconds of trials), ``trials``, ``requests`` and ``cpu`` (its own
+    ``ros_answers``: each answer is also a serialised RunTrials response, deserialised and
+    turned into outcomes with RosWorkers' outcomes_from in ``poll`` -- the part of RosWorkers'
+    work that runs in the orchestrator's process and grows with the trials (counted as the
+    orchestrator's, not the fake's). Counts: ``spans`` (start, end, trials) of every request
+    answered, ``lag`` (s from an answer being due to ``poll`` handing it out), ``cpu`` (its own
     CPU time, to subtract from the orchestrator's)."""
 
     def __init__(self, workers: int, trial_time: float, jitter: float = 0.25, depth: int = 2,
-                 seed: int = 0) -> None:
+                 seed: int = 0, ros_answers: bool = False) -> None:
         self.workers, self.depth = workers, depth
         self.trial_time, self.jitter = trial_time, jitter
         self.names = [f"/fake_{k}" for k in range(workers)]
@@ -375,12 +379,18 @@ class FakeWorkers:
         self._by_load += [{} for _ in range(depth - 1)]
         self._free = workers * depth
         self._busy_until = [0.0] * workers
-        self._heap: list[tuple[float, int, int, int, Batch, np.ndarray]] = []
+        self._heap: list[tuple[float, int, int, int, Batch, np.ndarray, float]] = []
         self._seq = itertools.count()
-        self._paths: dict[float, list[np.ndarray]] = {}
-        self.busy = 0.0
-        self.trials = self.requests = 0
+        self._paths = {DURATION: synthetic_paths(64, DURATION)}
+        self._answers: dict[tuple, list[bytes]] = {}
+        self.ros_answers = ros_answers
+        self.spans: list[tuple[float, float, int]] = []
+        self.lag = 0.0
         self.cpu = 0.0
+
+    @property
+    def trials(self) -> int:
+        return sum(n for _, _, n in self.spans)
 
     def free(self) -> int:
         return self._free
@@ -399,10 +409,10 @@ class FakeWorkers:
         times = self.trial_time * self._rng.lognormal(-s * s / 2, s, batch.size)
         start = max(time.monotonic(), self._busy_until[w])
         self._busy_until[w] = end = start + float(times.sum())
-        heapq.heappush(self._heap, (end, next(self._seq), ticket, w, batch, times))
+        heapq.heappush(self._heap, (end, next(self._seq), ticket, w, batch, times, start))
         self.cpu += time.thread_time() - c0
 
-    def _outcomes(self, batch: Batch, times: np.ndarray, worker: str) -> list[TrialOutcome]:
+    def outcomes(self, batch: Batch, times: np.ndarray, worker: str) -> list[TrialOutcome]:
         paths = self._paths.get(batch.duration)
         if paths is None:
             paths = self._paths[batch.duration] = synthetic_paths(64, batch.duration)
@@ -420,22 +430,76 @@ class FakeWorkers:
         elif timeout > 0:
             time.sleep(timeout)
         c0 = time.thread_time()
+        done = self._due()
+        self.cpu += time.thread_time() - c0
+        if self.ros_answers:
+            done = [(ticket, self._decode(batch), worker) for ticket, batch, worker in done]
+        return done
+
+    def _due(self) -> list:
+        """Pop the requests that are done: (ticket, outcomes or, with ros_answers, the batch,
+        worker)."""
         now = time.monotonic()
-        done: list[Finished] = []
+        done = []
         while self._heap and self._heap[0][0] <= now:
-            _, _, ticket, w, batch, times = heapq.heappop(self._heap)
+            end, _, ticket, w, batch, times, start = heapq.heappop(self._heap)
             load = self._load[w]
             if load < self.depth:
                 del self._by_load[load][w]
             self._load[w] = load - 1
             self._by_load[load - 1][w] = None
             self._free += 1
-            self.busy += float(times.sum())
-            self.trials += batch.size
-            self.requests += 1
-            done.append((ticket, self._outcomes(batch, times, self.names[w]), self.names[w]))
-        self.cpu += time.thread_time() - c0
+            self.spans.append((start, end, batch.size))
+            self.lag += now - end
+            name = self.names[w]
+            done.append((ticket, batch if self.ros_answers else
+                         self.outcomes(batch, times, name), name))
         return done
+
+    def _decode(self, batch: Batch) -> list[TrialOutcome]:
+        """RosWorkers' part: a serialised answer deserialised and turned into outcomes."""
+        from rclpy.serialization import deserialize_message
+        from tol_msgs.srv import RunTrials
+
+        from tol_evolution.ros.workers import outcomes_from
+
+        key = (batch.duration, batch.size, tuple(batch.targets))
+        answers = self._answers.get(key)
+        if answers is None:
+            answers = self._answers[key] = [
+                ros_answer(self.outcomes(batch, np.zeros(batch.size), "/fake_0"))
+                for _ in range(16)]
+        data = answers[int(self._rng.integers(len(answers)))]
+        return outcomes_from(batch, deserialize_message(data, RunTrials.Response))
+
+    def busy_between(self, t0: float, t1: float) -> float:
+        """Worker-seconds of trials between t0 and t1 (answered requests and those still out)."""
+        spans = self.spans + [(start, end, 0) for end, *_, start in self._heap]
+        return sum(max(0.0, min(end, t1) - max(start, t0)) for start, end, _ in spans)
+
+    def done_by(self, fraction: float) -> float:
+        """When ``fraction`` of the trials answered were done (monotonic time)."""
+        total, count = self.trials, 0
+        for _, end, n in sorted(self.spans, key=lambda s: s[1]):
+            count += n
+            if count >= fraction * total:
+                return end
+        return math.inf
+
+
+def ros_answer(outcomes: list[TrialOutcome]) -> bytes:
+    """A serialised RunTrials response (ok) carrying these outcomes, as a sim_node sends it."""
+    from geometry_msgs.msg import Point
+    from rclpy.serialization import serialize_message
+    from tol_msgs.msg import PathSample, TrialResult
+    from tol_msgs.srv import RunTrials
+
+    return serialize_message(RunTrials.Response(ok=True, results=[
+        TrialResult(id="robot-0/iter-0", brain_index=0, target=Point(x=o.target[0], y=o.target[1]),
+                    path=[PathSample(t=r[0], x=r[1], y=r[2], heading=r[3]) for r in o.path],
+                    sample_period=SAMPLE_PERIOD, path_length=o.path_length,
+                    sim_time=o.sim_time, wall_time=o.wall_time, worker="/fake_0")
+        for o in outcomes]))
 
 
 def example_batch(duration: float, brains: int = 1) -> Batch:
@@ -450,21 +514,20 @@ def fake_alone(workers: int, trial_time: float, seconds: float, depth: int) -> s
     """The fake backend driven by the thinnest loop (no scheduling, scoring or recording): what
     it sustains at ``workers`` and its own CPU per trial (must be far below the orchestrator's)."""
     backend = FakeWorkers(workers, trial_time, depth=depth)
-    batch = example_batch(50.0)
+    batch = example_batch(DURATION)
     tickets = itertools.count()
     cpu0, t0 = time.process_time(), time.monotonic()
     while time.monotonic() - t0 < seconds:
         while backend.free() > 0:
             backend.submit(next(tickets), batch)
         backend.poll(0.05)
-    while backend._heap:              # let the requests out finish (their busy time counts)
-        backend.poll(0.05)
-    wall, cpu = time.monotonic() - t0, time.process_time() - cpu0
-    return (f"fake backend alone, {workers} workers x {depth} requests of 3 trials: "
-            f"{backend.trials} trials in {wall:.1f} s ({backend.trials / wall:.0f}/s), "
-            f"utilisation {backend.busy / (workers * wall):.1%}, its CPU "
-            f"{1e6 * backend.cpu / backend.trials:.0f} us/trial (loop and all: "
-            f"{1e6 * cpu / backend.trials:.0f} us/trial)")
+    t1, cpu = time.monotonic(), time.process_time() - cpu0
+    n = backend.trials
+    return (f"fake backend alone, {workers} workers x {depth} requests of 3 trials, "
+            f"{seconds:g} s: {n / (t1 - t0):.0f} trials/s, utilisation "
+            f"{backend.busy_between(t0, t1) / (workers * (t1 - t0)):.1%}, its CPU "
+            f"{1e6 * backend.cpu / n:.0f} us/trial (with the driving loop "
+            f"{1e6 * cpu / n:.0f} us/trial)")
 
 
 @dataclass
@@ -474,8 +537,10 @@ class SchedRow:
     runs: int
     trials: int
     wall: float
-    busy: float
-    cpu: float                      # orchestrator CPU (the fake backend's own excluded)
+    busy: float                     # worker-seconds of trials
+    util90: float                   # utilisation until 90 % of the trials were done
+    lag: float                      # mean s from an answer being due to the orchestrator
+    cpu: float                      # orchestrator CPU s (the fake backend's own excluded)
     trial_time: float
 
     @property
@@ -484,15 +549,15 @@ class SchedRow:
 
     def line(self) -> str:
         demand = self.workers / self.trial_time
-        return (f"{self.label:9} {self.workers:7d} {self.runs:4d} {self.trials:7d} "
+        return (f"{self.label:12} {self.workers:7d} {self.runs:4d} {self.trials:7d} "
                 f"{self.wall:7.1f} {self.ideal:7.1f} {self.ideal / self.wall:6.1%} "
-                f"{1000 * self.cpu / self.trials:8.2f} {self.cpu / self.wall:6.2f} "
-                f"{self.trials / self.wall:8.0f} {demand:8.0f}")
+                f"{self.util90:6.1%} {1000 * self.lag:6.1f} {1000 * self.cpu / self.trials:8.2f} "
+                f"{self.cpu / self.wall:5.2f} {self.trials / self.wall:8.0f} {demand:8.0f}")
 
 
-SCHED_HEADER = (f"{'config':9} {'workers':>7} {'runs':>4} {'trials':>7} {'wall s':>7} "
-                f"{'ideal s':>7} {'util':>6} {'CPU ms/t':>8} {'cores':>6} {'trials/s':>8} "
-                f"{'demand/s':>8}")
+SCHED_HEADER = (f"{'config':12} {'workers':>7} {'runs':>4} {'trials':>7} {'wall s':>7} "
+                f"{'ideal s':>7} {'util':>6} {'util90':>6} {'lag ms':>6} {'CPU ms/t':>8} "
+                f"{'cores':>5} {'trials/s':>8} {'demand/s':>8}")
 
 
 def sched_configs(args, workers: int) -> tuple[Any, Any]:
@@ -513,25 +578,29 @@ def sched_configs(args, workers: int) -> tuple[Any, Any]:
     return one, each
 
 
+def campaign_reps(workers: int) -> int:
+    """Seeds of both methods: a learning run asks for 120 requests at its start and 60 in its
+    offspring generation (X = 10); a worker has 2 slots; so ~2-5x the slots."""
+    return max(2, round(workers / 24))
+
+
 def sched_measure(label: str, workers: int, runs: int, backend: FakeWorkers, go) -> SchedRow:
     gc.collect()
     cpu0, bcpu0, t0 = time.process_time(), backend.cpu, time.monotonic()
     go()
-    wall = time.monotonic() - t0
+    t1 = time.monotonic()
     cpu = time.process_time() - cpu0 - (backend.cpu - bcpu0)
-    return SchedRow(label, workers, runs, backend.trials, wall, backend.busy, cpu,
-                    backend.trial_time)
+    t90 = backend.done_by(0.9)
+    util90 = backend.busy_between(t0, t90) / (workers * (t90 - t0))
+    return SchedRow(label, workers, runs, backend.trials, t1 - t0,
+                    backend.busy_between(t0, t1), util90, backend.lag / len(backend.spans),
+                    cpu, backend.trial_time)
 
 
 def one_run(cfg, backend: Backend, out: Path) -> None:
     from tol_evolution.run.evolution import EvolutionRun
 
     EvolutionRun(cfg, "evolution_learning", 1, out, backend, log=lambda _: None).run()
-
-
-def campaign_reps(workers: int) -> int:
-    """Seeds of both methods: ~120 requests per learning run at its start, 2 slots a worker."""
-    return max(1, workers // 32)
 
 
 def campaign_run(cfg, reps: int, backend: Backend, out: Path, campaign_cls=None) -> None:
@@ -554,7 +623,7 @@ def recorder_bench(records: int, duration: float) -> list[str]:
     batch = example_batch(duration, brains=1)
     fake = FakeWorkers(1, 0.0)
     fitness = FitnessParams()
-    answers = [fake._outcomes(batch, np.zeros(batch.size), "/fake_0")
+    answers = [fake.outcomes(batch, np.zeros(batch.size), "/fake_0")
                for _ in range(-(-records // batch.size))]
     records = len(answers) * batch.size
     t0 = time.perf_counter()
@@ -563,7 +632,6 @@ def recorder_bench(records: int, duration: float) -> list[str]:
     t0 = time.perf_counter()
     dicts = [trial_record(s) for s in scores]
     t_dict = time.perf_counter() - t0
-    lines = []
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "bag"
         writer = BagWriter(bag)
@@ -581,38 +649,29 @@ def recorder_bench(records: int, duration: float) -> list[str]:
         if len(run.trials) != records:
             raise RuntimeError(f"{len(run.trials)} records read back of {records}")
     n = records
-    lines.append(f"recorder: {n} /trials records, {len(outcomes[0].path)}-sample paths "
-                 f"({cdr / 1000:.1f} KB CDR each, {size / n / 1000:.2f} KB in the bag with "
-                 f"zstd chunks)")
-    lines.append(f"  score_batch  {1e3 * t_score / n:6.3f} ms/trial")
-    lines.append(f"  trial_record {1e3 * t_dict / n:6.3f} ms/trial (TrialScore -> dict)")
-    lines.append(f"  BagWriter    {1e3 * t_write / (n - 1):6.3f} ms/record: "
-                 f"{(n - 1) / t_write:6.0f} records/s, {size / t_write / 1e6:5.2f} MB/s to disk, "
-                 f"{cdr * (n - 1) / t_write / 1e6:5.2f} MB/s of CDR (encode, zstd, flush)")
-    lines.append(f"  read_run     {1e3 * t_read / n:6.3f} ms/record: {n / t_read:6.0f} "
-                 f"records/s (every CRC checked, decoded)")
-    return lines
+    return [
+        f"recorder: {n} /trials records, {len(answers[0][0].path)}-sample paths "
+        f"({cdr / 1000:.1f} KB CDR each, {size / n / 1000:.2f} KB in the bag with zstd chunks)",
+        f"  score_batch  {1e3 * t_score / n:6.3f} ms/trial",
+        f"  trial_record {1e3 * t_dict / n:6.3f} ms/trial (TrialScore -> dict)",
+        f"  BagWriter    {1e3 * t_write / (n - 1):6.3f} ms/record: {(n - 1) / t_write:5.0f} "
+        f"records/s, {size / t_write / 1e6:5.2f} MB/s to disk, "
+        f"{cdr * (n - 1) / t_write / 1e6:5.2f} MB/s of CDR (encode, zstd, flush)",
+        f"  read_run     {1e3 * t_read / n:6.3f} ms/record: {n / t_read:5.0f} records/s "
+        f"(every CRC checked, decoded)"]
 
 
 def ros_conversion(duration: float, reps: int = 200) -> str:
-    """What RosWorkers adds per trial in the orchestrator and the fake backend does not: the
+    """What RosWorkers adds per trial in the orchestrator's process and the fake does not: the
     request built and serialised, the answer deserialised and turned into outcomes."""
-    from geometry_msgs.msg import Point
     from rclpy.serialization import deserialize_message, serialize_message
-    from tol_msgs.msg import PathSample, TrialResult
     from tol_msgs.srv import RunTrials
 
     from tol_evolution.ros.workers import batch_request, outcomes_from
 
     batch = example_batch(duration)
     fake = FakeWorkers(1, 0.0)
-    outs = fake._outcomes(batch, np.zeros(batch.size), "/fake_0")
-    resp = RunTrials.Response(ok=True, results=[
-        TrialResult(id=batch.label, target=Point(x=o.target[0], y=o.target[1]),
-                    path=[PathSample(t=r[0], x=r[1], y=r[2], heading=r[3]) for r in o.path],
-                    sample_period=SAMPLE_PERIOD, sim_time=duration, worker="/fake_0")
-        for o in outs])
-    data = serialize_message(resp)
+    data = ros_answer(fake.outcomes(batch, np.zeros(batch.size), "/fake_0"))
     t0 = time.perf_counter()
     for _ in range(reps):
         serialize_message(batch_request(batch))
@@ -622,65 +681,63 @@ def ros_conversion(duration: float, reps: int = 200) -> str:
         outcomes_from(batch, deserialize_message(data, RunTrials.Response))
     t_resp = time.perf_counter() - t0
     n = reps * batch.size
-    return (f"ROS conversion (RosWorkers, not in the fake): request built + serialised "
-            f"{1e3 * t_req / n:.3f} ms/trial, answer ({len(data) / 1000:.1f} KB for "
+    return (f"ROS conversion in the orchestrator (RosWorkers): request built + serialised "
+            f"{1e3 * t_req / n:.3f} ms/trial; answer ({len(data) / 1000:.1f} KB for "
             f"{batch.size} trials) deserialised + outcomes_from {1e3 * t_resp / n:.3f} ms/trial")
 
 
-WAITS = ("sleep", "acquire", "wait", "join")
+# Where the orchestrator's CPU goes: cumulative time of these (file, function) entry points,
+# which do not call one another; the rest is the Scheduler, the SharedBackend, the task
+# generators (Brain objects) and threads.
+COMPONENTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
+    ("BagWriter.write (CDR encode, MCAP, zstd, flush)", (("bag/recorder.py", "write"),)),
+    ("trial_record (TrialScore -> dict, path rows)", (("bag/records.py", "trial_record"),)),
+    ("answers deserialised + outcomes_from (ROS)", (("scripts/bench.py", "_decode"),)),
+    ("EA + genome decoding + NEAT", (("optim/ea.py", "ask"), ("optim/ea.py", "tell"),
+                                     ("run/evolution.py", "_phenotype"))),
+    ("RevDEknn ask/tell (kNN)", (("optim/revde.py", "ask"), ("optim/revde.py", "tell"))),
+    ("individual records + descriptors", (("bag/records.py", "individual_record"),
+                                          ("run/descriptors.py", "describe"))),
+    ("score_batch (equation 8)", (("run/assessment.py", "score_batch"),)),
+    ("fake backend (submit, due answers)", (("scripts/bench.py", "submit"),
+                                            ("scripts/bench.py", "_due"))),
+)
 
 
-def profile_report(stats: pstats.Stats, top: int) -> list[str]:
-    """Top functions by own time, waits left out, and the own time grouped by area."""
-    rows = []
-    for (file, line, name), (_, calls, tt, ct, _) in stats.stats.items():
-        if any(w in name for w in WAITS) and ("built-in" in name or "lock" in name
-                                              or file.endswith("threading.py")):
-            continue
-        rows.append((tt, ct, calls, file, line, name))
-    total = sum(r[0] for r in rows)
-    rows.sort(reverse=True)
-    lines = [f"  own CPU time under cProfile (waits left out): {total:.1f} s; top {top}:"]
+def profile_report(stats: pstats.Stats, trials: int, top: int) -> list[str]:
+    """The orchestrator's CPU by component (COMPONENTS), then the top functions by own time."""
+    total = stats.total_tt
+    cum: dict[str, float] = {}
+    for (file, _, name), (_, _, _, ct, _) in stats.stats.items():
+        for label, points in COMPONENTS:
+            if any(file.endswith(f) and name == n for f, n in points):
+                cum[label] = cum.get(label, 0.0) + ct
+    lines = [f"  CPU under cProfile (thread CPU clocks, every thread): {total:.1f} s for "
+             f"{trials} trials; by component:"]
+    rest = total - sum(cum.values())
+    for label, t in [*sorted(cum.items(), key=lambda kv: -kv[1]),
+                     ("the rest: Scheduler, SharedBackend, tasks, threads", rest)]:
+        lines.append(f"    {t / total:5.1%} {1e3 * t / trials:6.3f} ms/trial  {label}")
+    lines.append(f"  top {top} functions by own CPU time:")
+    rows = sorted(((tt, ct, calls, file, line, name) for (file, line, name),
+                   (_, calls, tt, ct, _) in stats.stats.items()), reverse=True)
     for tt, ct, calls, file, line, name in rows[:top]:
-        where = "/".join(Path(file).parts[-2:]) if file != "~" else ""
-        lines.append(f"    {tt:6.2f} s {tt / total:5.1%} (cum {ct:6.2f} s) {calls:8d} calls  "
-                     f"{where}:{line}({name})")
-    areas: dict[str, float] = {}
-    for tt, _, _, file, _, name in rows:
-        areas[_area(file, name)] = areas.get(_area(file, name), 0.0) + tt
-    lines.append("  own time by area: " + ", ".join(
-        f"{a} {t / total:.0%}" for a, t in sorted(areas.items(), key=lambda kv: -kv[1])))
+        where = "/".join(Path(file).parts[-2:]) + f":{line}" if file != "~" else ""
+        lines.append(f"    {tt / total:5.1%} own, {ct / total:5.1%} cum, {calls:8d} calls  "
+                     f"{where}({name})")
     return lines
 
 
-AREAS = (("bench.py", "fake backend"), ("mcap_ros2", "CDR encode (mcap_ros2)"),
-         ("mcap/", "MCAP writer"), ("zstandard", "zstd"), ("/bag/", "recorder"),
-         ("sklearn", "RevDEknn (sklearn kNN)"), ("scipy", "RevDEknn (sklearn kNN)"),
-         ("optim/revde", "RevDEknn"), ("run/fitness", "scoring"), ("run/assessment", "scoring"),
-         ("outcome.py", "recorder"), ("scheduler.py", "Scheduler"),
-         ("campaign.py", "SharedBackend / Campaign"), ("genome/", "genomes (decode, NEAT)"),
-         ("tol_controller", "genomes (decode, NEAT)"), ("descriptors", "descriptors"),
-         ("numpy", "numpy"), ("threading", "threads"))
-
-
-def _area(file: str, name: str) -> str:
-    for key, area in AREAS:
-        if key in file:
-            return area
-    if file == "~":
-        return "builtins (" + ("numpy" if "numpy" in name else "python") + ")"
-    return "other"
-
-
 def profiled_campaign(cfg, reps: int, backend: FakeWorkers, out: Path) -> pstats.Stats:
-    """The campaign with every run thread and the SharedBackend's pump under cProfile."""
+    """The campaign with every run thread and the SharedBackend's pump under cProfile, timed
+    by each thread's CPU clock (waits and the GIL cost nothing)."""
     from tol_evolution.run import campaign as campaign_mod
 
     profiles: list[cProfile.Profile] = []
 
     def profiled(fn):
         def run(*a, **kw):
-            p = cProfile.Profile()
+            p = cProfile.Profile(time.thread_time)
             profiles.append(p)
             p.enable()
             try:
@@ -709,7 +766,8 @@ def profiled_campaign(cfg, reps: int, backend: FakeWorkers, out: Path) -> pstats
 
 def scheduler_bench(args) -> None:
     """Scheduler, scoring and recording at 64-256 workers over a fake backend (see FakeWorkers):
-    one EvolutionRun, then a Campaign over the SharedBackend, then the recorder alone."""
+    one EvolutionRun, a Campaign over the SharedBackend (also with the answers decoded as
+    RosWorkers does), the recorder alone; a profile of the largest campaign."""
     import shutil
     import tempfile
 
@@ -723,41 +781,43 @@ def scheduler_bench(args) -> None:
     for line in recorder_bench(args.records, DURATION):
         print("  " + line)
     reps = " / ".join(str(campaign_reps(w)) for w in args.workers)
-    print(f"run = one EvolutionRun (evolution_learning; workers / 2 robots + workers / 4 "
-          f"offspring); campaign = both methods x {reps} seeds, quick-sized runs (12 + 6 "
-          f"robots) over one SharedBackend")
-    print("ideal = worker-seconds of trials / workers; util = ideal / wall; CPU ms/t = "
-          "orchestrator CPU per trial (fake backend excluded); cores = orchestrator CPU / wall; "
-          "demand/s = workers / trial time")
+    print(f"run = one EvolutionRun (evolution_learning, workers / 2 robots + workers / 4 "
+          f"offspring); campaign = both methods x {reps} seeds (quick-sized runs: 12 + 6 "
+          f"robots), every run at once over one SharedBackend; +ros = the same with every "
+          f"answer deserialised and converted as RosWorkers does")
+    print("ideal = worker-seconds of trials / workers; util = ideal / wall; util90 = the same "
+          "until 90 % of the trials were done (no end tail); lag = answer due -> taken; CPU "
+          "ms/t = orchestrator CPU per trial (fake backend excluded); cores = orchestrator "
+          "CPU / wall; demand/s = workers / trial time")
     print(SCHED_HEADER, flush=True)
     tmp = Path(tempfile.mkdtemp(prefix="tol-bench-"))
-    rows = []
     try:
         for w in args.workers:
             one, each = sched_configs(args, w)
-            for label in ("run", "campaign"):
-                backend = FakeWorkers(w, trial_time, args.jitter, args.depth, seed=w)
+            reps = campaign_reps(w)
+            configs = [("run", 1, False), ("campaign", 2 * reps, False)]
+            if not args.no_ros:
+                configs.append(("campaign+ros", 2 * reps, True))
+            for label, runs, ros in configs:
+                backend = FakeWorkers(w, trial_time, args.jitter, args.depth, seed=w,
+                                      ros_answers=ros)
                 out = tmp / f"{label}-{w}"
                 if label == "run":
-                    row = sched_measure(label, w, 1, backend,
-                                        lambda c=one, b=backend, o=out: one_run(c, b, o))
+                    go = lambda c=one, b=backend, o=out: one_run(c, b, o)  # noqa: E731
                 else:
-                    reps = campaign_reps(w)
-                    row = sched_measure(
-                        label, w, 2 * reps, backend,
-                        lambda c=each, r=reps, b=backend, o=out: campaign_run(c, r, b, o))
+                    go = lambda c=each, r=reps, b=backend, o=out: campaign_run(c, r, b, o)  # noqa: E731
+                print(sched_measure(label, w, runs, backend, go).line(), flush=True)
                 shutil.rmtree(out, ignore_errors=True)
-                rows.append(row)
-                print(row.line(), flush=True)
-        last = [r for r in rows if r.workers == max(args.workers)]
-        if args.profile or min(r.ideal / r.wall for r in last) < 0.9:
+        if args.top > 0:
             w = max(args.workers)
+            reps = max(1, campaign_reps(w) // 2)
             _, each = sched_configs(args, w)
-            backend = FakeWorkers(w, trial_time, args.jitter, args.depth, seed=w)
-            print(f"profile: the campaign at {w} workers under cProfile (every run thread and "
-                  f"the pump; cProfile slows Python code, so its wall time is not a figure)")
-            stats = profiled_campaign(each, campaign_reps(w), backend, tmp / "profiled")
-            for line in profile_report(stats, args.top):
+            backend = FakeWorkers(w, trial_time, args.jitter, args.depth, seed=w,
+                                  ros_answers=not args.no_ros)
+            print(f"profile: campaign{'' if args.no_ros else '+ros'} at {w} workers, both "
+                  f"methods x {reps} seeds, under cProfile (every run thread and the pump)")
+            stats = profiled_campaign(each, reps, backend, tmp / "profiled")
+            for line in profile_report(stats, backend.trials, args.top):
                 print(line)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -792,9 +852,10 @@ def main() -> None:
     ap.add_argument("--learn-iterations", type=int, default=2)
     ap.add_argument("--records", type=int, default=3000,
                     help="--scheduler: /trials records for the recorder's throughput")
-    ap.add_argument("--profile", action="store_true",
-                    help="--scheduler: profile the largest campaign even at full utilisation")
-    ap.add_argument("--top", type=int, default=15)
+    ap.add_argument("--no-ros", action="store_true",
+                    help="--scheduler: leave out the campaigns with answers decoded as RosWorkers")
+    ap.add_argument("--top", type=int, default=15,
+                    help="--scheduler: functions listed from the profile (0: no profile)")
     args = ap.parse_args()
     if args.scheduler:
         scheduler_bench(args)
