@@ -611,9 +611,9 @@ def campaign_run(cfg, reps: int, backend: Backend, out: Path, campaign_cls=None)
         log=lambda _: None).run()
 
 
-def recorder_bench(records: int, duration: float) -> list[str]:
+def recorder_bench(records: int, duration: float) -> tuple[list[str], dict[str, float]]:
     """The bag writer's and reader's raw throughput on /trials records with full paths; the
-    scoring and record building of the same trials apart."""
+    scoring and record building of the same trials apart. (Lines, s per trial of each.)"""
     import tempfile
 
     from tol_evolution.bag.reader import read_run
@@ -649,6 +649,8 @@ def recorder_bench(records: int, duration: float) -> list[str]:
         if len(run.trials) != records:
             raise RuntimeError(f"{len(run.trials)} records read back of {records}")
     n = records
+    parts = {"BagWriter.write": t_write / (n - 1), "trial_record": t_dict / n,
+             "score_batch": t_score / n}
     return [
         f"recorder: {n} /trials records, {len(answers[0][0].path)}-sample paths "
         f"({cdr / 1000:.1f} KB CDR each, {size / n / 1000:.2f} KB in the bag with zstd chunks)",
@@ -658,12 +660,13 @@ def recorder_bench(records: int, duration: float) -> list[str]:
         f"records/s, {size / t_write / 1e6:5.2f} MB/s to disk, "
         f"{cdr * (n - 1) / t_write / 1e6:5.2f} MB/s of CDR (encode, zstd, flush)",
         f"  read_run     {1e3 * t_read / n:6.3f} ms/record: {n / t_read:5.0f} records/s "
-        f"(every CRC checked, decoded)"]
+        f"(every CRC checked, decoded)"], parts
 
 
-def ros_conversion(duration: float, reps: int = 200) -> str:
+def ros_conversion(duration: float, reps: int = 200) -> tuple[str, float]:
     """What RosWorkers adds per trial in the orchestrator's process and the fake does not: the
-    request built and serialised, the answer deserialised and turned into outcomes."""
+    request built and serialised, the answer deserialised and turned into outcomes. (The
+    line, s per trial of both.)"""
     from rclpy.serialization import deserialize_message, serialize_message
     from tol_msgs.srv import RunTrials
 
@@ -683,7 +686,8 @@ def ros_conversion(duration: float, reps: int = 200) -> str:
     n = reps * batch.size
     return (f"ROS conversion in the orchestrator (RosWorkers): request built + serialised "
             f"{1e3 * t_req / n:.3f} ms/trial; answer ({len(data) / 1000:.1f} KB for "
-            f"{batch.size} trials) deserialised + outcomes_from {1e3 * t_resp / n:.3f} ms/trial")
+            f"{batch.size} trials) deserialised + outcomes_from {1e3 * t_resp / n:.3f} "
+            f"ms/trial"), (t_req + t_resp) / n
 
 
 # Where the orchestrator's CPU goes: cumulative time of these (file, function) entry points,
@@ -777,8 +781,10 @@ def scheduler_bench(args) -> None:
           f"jitter sigma {args.jitter:g}), 251-sample paths; RevDEknn X = "
           f"{args.learn_population}, g = {args.learn_iterations}; bags written to a temp dir")
     print("  " + fake_alone(max(args.workers), trial_time, 3.0, args.depth))
-    print("  " + ros_conversion(DURATION))
-    for line in recorder_bench(args.records, DURATION):
+    line, ros_cost = ros_conversion(DURATION)
+    print("  " + line)
+    lines, parts = recorder_bench(args.records, DURATION)
+    for line in lines:
         print("  " + line)
     reps = " / ".join(str(campaign_reps(w)) for w in args.workers)
     print(f"run = one EvolutionRun (evolution_learning, workers / 2 robots + workers / 4 "
@@ -806,16 +812,28 @@ def scheduler_bench(args) -> None:
                     go = lambda c=one, b=backend, o=out: one_run(c, b, o)  # noqa: E731
                 else:
                     go = lambda c=each, r=reps, b=backend, o=out: campaign_run(c, r, b, o)  # noqa: E731
-                print(sched_measure(label, w, runs, backend, go).line(), flush=True)
+                row = sched_measure(label, w, runs, backend, go)
+                print(row.line(), flush=True)
                 shutil.rmtree(out, ignore_errors=True)
+        if not args.no_ros:
+            parts["ROS conversion"] = ros_cost
+            alone = sum(parts.values())
+            print(f"CPU per trial of campaign+ros at {w} workers, {1e3 * row.cpu / row.trials:.2f} "
+                  f"ms: measured alone above " + " + ".join(
+                      f"{k} {1e3 * v:.2f}" for k, v in parts.items())
+                  + f" = {1e3 * alone:.2f} ms; the rest (EA, genomes, RevDEknn, Scheduler, "
+                  f"SharedBackend, threads) {1e3 * (row.cpu / row.trials - alone):.2f} ms")
         if args.top > 0:
             w = max(args.workers)
-            reps = max(1, campaign_reps(w) // 2)
+            reps = 1
             _, each = sched_configs(args, w)
             backend = FakeWorkers(w, trial_time, args.jitter, args.depth, seed=w,
                                   ros_answers=not args.no_ros)
             print(f"profile: campaign{'' if args.no_ros else '+ros'} at {w} workers, both "
-                  f"methods x {reps} seeds, under cProfile (every run thread and the pump)")
+                  f"methods x {reps} seed, under cProfile (every run thread and the pump; "
+                  f"cProfile's cost per call inflates code of many small calls, as the CDR "
+                  f"encoder, ~10x: the shares are rough, the figures measured alone above are "
+                  f"not)")
             stats = profiled_campaign(each, reps, backend, tmp / "profiled")
             for line in profile_report(stats, backend.trials, args.top):
                 print(line)
