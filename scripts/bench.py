@@ -817,12 +817,12 @@ def scheduler_bench(args) -> None:
                 shutil.rmtree(out, ignore_errors=True)
         if not args.no_ros:
             parts["ROS conversion"] = ros_cost
-            alone = sum(parts.values())
-            print(f"CPU per trial of campaign+ros at {w} workers, {1e3 * row.cpu / row.trials:.2f} "
-                  f"ms: measured alone above " + " + ".join(
+            alone, per_trial = sum(parts.values()), row.cpu / row.trials
+            print(f"CPU per trial of campaign+ros at {w} workers, {1e3 * per_trial:.2f} ms: "
+                  f"measured alone above " + " + ".join(
                       f"{k} {1e3 * v:.2f}" for k, v in parts.items())
                   + f" = {1e3 * alone:.2f} ms; the rest (EA, genomes, RevDEknn, Scheduler, "
-                  f"SharedBackend, threads) {1e3 * (row.cpu / row.trials - alone):.2f} ms")
+                  f"SharedBackend, threads) {1e3 * (per_trial - alone):.2f} ms")
         if args.top > 0:
             w = max(args.workers)
             reps = 1
