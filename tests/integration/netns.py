@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import random
 import shutil
+import signal
 import subprocess
 from pathlib import Path
 
@@ -114,18 +115,26 @@ class Hosts:
         """Plug in or pull out a host's cable (its port on the switch)."""
         _ip("link", "set", f"ts{host}x{self.tag}", "up" if up else "down", ns=self.switch)
 
+    def stop(self, proc: subprocess.Popen) -> None:
+        """Ctrl-C to a process's whole group (its leader may be gone, its children not), then
+        SIGKILL after 10 s."""
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            pass
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
     def close(self) -> None:
         for proc in self.procs:
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, 2)
-                    proc.wait(timeout=10)
-                except (ProcessLookupError, subprocess.TimeoutExpired):
-                    try:
-                        os.killpg(proc.pid, 9)
-                    except ProcessLookupError:
-                        pass
-                    proc.wait()
+            self.stop(proc)
         for ns in [*self.names, self.switch]:
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
 

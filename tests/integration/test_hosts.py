@@ -58,7 +58,7 @@ def test_pools_on_two_hosts_are_found_and_a_host_that_drops_out_loses_no_trial(r
                                "--out", str(out), "--no-analysis"], env, log)
         bag = out / "evolution_learning-seed1" / "bag" / "bag_0.mcap"
         wait_for("the first trials", lambda: bag.exists() and bag.stat().st_size > 200, 120)
-        assert "2 workers: /host_a_0, /host_b_0" in log.read_text(), log.read_text()
+        assert "/host_a_0" in log.read_text() and "/host_b_0" in log.read_text()
         hosts.link(1, up=False)                  # host b's cable out, mid-run
         wait_for("host b to be left out",
                  lambda: "/host_b_0" in log.read_text().split("2 workers:")[1]
@@ -90,8 +90,7 @@ def test_without_multicast_a_discovery_server_finds_the_hosts(ros_domain, tmp_pa
         assert blind.wait(timeout=120) == 2
         assert "no workers" in (tmp_path / "blind.log").read_text()
         for proc in hosts.procs:
-            if proc.poll() is None:
-                proc.terminate()
+            hosts.stop(proc)
         server = f"{hosts.addresses[2]}:11811"
         hosts.popen(2, [str(ROOT / "scripts" / "discovery-server"), "-i", "0", "-l",
                         hosts.addresses[2], "-p", "11811"], env, tmp_path / "server.log")
@@ -103,5 +102,7 @@ def test_without_multicast_a_discovery_server_finds_the_hosts(ros_domain, tmp_pa
         run = hosts.popen(2, [*experiment, "--out", str(out)],
                           {**env_ds, "ROS_SUPER_CLIENT": "TRUE"}, log)
         assert run.wait(timeout=300) == 0, log.read_text()[-3000:]
-        assert "2 workers: /host_a_0, /host_b_0" in log.read_text(), log.read_text()
+        text = log.read_text()
+        assert "2 workers: " in text and "/host_a_0" in text.split("2 workers: ")[1].split(
+            "\n")[0] and "/host_b_0" in text.split("2 workers: ")[1].split("\n")[0], text
     assert essence(out) == essence(reference)

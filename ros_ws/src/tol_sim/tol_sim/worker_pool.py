@@ -28,6 +28,17 @@ from pathlib import Path
 RESTART_DELAY = 1.0     # s before a dead worker is started again (no busy loop on a crash)
 
 
+def _die_with_parent() -> None:
+    """In a worker (Linux): get SIGKILL when the pool dies, even by kill -9, so no orphaned
+    simulator keeps running."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
 def pool_prefix(host: str | None = None, pid: int | None = None) -> str:
     """``/tol_pool_<host>_<pid>``, the host name made a valid ROS name token."""
     name = re.sub(r"[^A-Za-z0-9_]", "_", (host or socket.gethostname()).split(".")[0]) or "host"
@@ -62,7 +73,8 @@ class Pool:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             log = open(self.log_dir / f"{name.strip('/')}.log", "ab")  # noqa: SIM115
         self.procs[name] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
-                                            start_new_session=True)
+                                            start_new_session=True,
+                                            preexec_fn=_die_with_parent)
         if log is not subprocess.DEVNULL:
             log.close()
 
