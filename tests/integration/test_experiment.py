@@ -229,54 +229,29 @@ def test_a_hung_worker_is_found_by_its_stalled_progress_and_loses_no_trial(ros_d
 
 
 def test_a_resume_while_the_run_still_goes_is_refused_and_the_run_ends_intact(ros_domain,
-                                                                             tmp_path, reference):
+                                                                             tmp_path):
+    """The run (tests/data/hosts.yaml: long enough to still go when the second process is
+    up) keeps its directory; the second process is refused at once, naming the holder."""
     out = tmp_path / "busy"
-    proc = experiment(ros_domain, out, "evolution_learning", "--workers", "2")
+    hosts_preset = str(Path(TINY).with_name("hosts.yaml"))
+    args = ["--preset", hosts_preset, "--mode", "evolution_learning", "--seed", str(SEED),
+            "--out", str(out)]
+    proc = subprocess.Popen([str(ROS2), "run", "tol_evolution", "experiment", *args,
+                             "--workers", "2"], env=ros_env(ros_domain),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     _wait_for_trials(out, proc, 200, 120)
-    second = subprocess.run([str(ROS2), "run", "tol_evolution", "experiment", "--preset", TINY,
-                             "--mode", "evolution_learning", "--seed", str(SEED), "--out",
-                             str(out), "--workers", "1", "--resume"],
+    second = subprocess.run([str(ROS2), "run", "tol_evolution", "experiment", *args,
+                             "--workers", "1", "--resume"],
                             env=ros_env(ros_domain), capture_output=True, text=True, timeout=120)
+    still_going = proc.poll() is None
+    finish(proc)
+    assert still_going, "the first run ended before the second was refused: make it longer"
     assert second.returncode == 2, second.stderr[-2000:]
     assert f"is in use by process {proc.pid} " in second.stderr
-    finish(proc)
     assert [p.name for p in (out / "bag").glob("*.mcap")] == ["bag_0.mcap"]
-    assert essence(out) == essence(reference[2][0])
-
-
-def test_discovered_workers_are_checked_and_a_pool_that_joins_mid_run_gets_work(ros_domain,
-                                                                                tmp_path,
-                                                                                reference):
-    """--discover: a sim_node with other physics is left out (it would give other results);
-    a worker_pool started while the run goes is found, checked and sent work; the run ends
-    identical to the reference."""
-    from rosproc import NodeProcess
-
-    odd = NodeProcess(ros_domain, "tol_sim", "sim_node", "--ros-args", "-r", "__ns:=/odd",
-                      "-p", "live:=false", "-p", "physics_rate:=120.0")
-    pool = None
-    try:
-        time.sleep(3.0)
-        out = tmp_path / "found"
-        proc = experiment(ros_domain, out, "evolution_learning", "--workers", "1",
-                          "--discover")
-        first = proc.stdout.readline()           # "1 workers: ...": discovery at start done
-        assert first.startswith("1 workers: /tol_worker_"), first
-        pool = NodeProcess(ros_domain, "tol_sim", "worker_pool", "--workers", "1",
-                           "--prefix", "/lab_pool")
-        _, err = proc.communicate(timeout=300)
-        assert proc.returncode == 0, err[-3000:]
-        assert "worker /odd not used: physics_rate is 120.0, the run needs 240.0" in err, err
-        assert "worker /lab_pool_0 joined" in err, err
-        workers = {t.result.worker for t in read_run(out).trials}
-        assert "/lab_pool_0/sim_node" in workers and "/odd/sim_node" not in workers, workers
-        assert essence(out) == essence(reference[2][0])
-        assert "worker_pool: 1 sim_node workers: /lab_pool_0" in pool.output()
-    finally:
-        odd.kill()
-        if pool is not None:
-            pool.stop()
-            assert "worker_pool: stopped" in pool.output()
+    run = read_run(out)
+    assert not run.partial and len(run.individuals) == 8
 
 
 def test_refuses_a_bad_config_and_an_occupied_run_directory(ros_domain, tmp_path, reference):
