@@ -520,3 +520,35 @@ def test_fuzz_corrupted_bags_never_give_a_wrong_value(long_bag, tmp_path):
             assert_fields_equal(by_id[got.robot_id], got, "repaired trial")
     print(f"fuzz bags: {counts}")
     assert counts["refused"] > 30 and counts["unrepairable"] == 0
+
+
+def test_a_path_array_is_encoded_byte_for_byte_as_its_path_samples():
+    """The writer's fast path (recorder.encode_with_path) against mcap_ros2's own encoder:
+    every field before and after the path, odd string and weight lengths, empty paths."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    encode = serialize_dynamic("tol_msgs/msg/TrialRecord",
+                               message_definition("tol_msgs/msg/TrialRecord"))[
+        "tol_msgs/msg/TrialRecord"]
+    rng = np.random.default_rng(3)
+    for k in range(60):
+        msg = trial(k, rng, samples=int(rng.integers(0, 260)))
+        msg["result"]["error"] = "é" * int(rng.integers(0, 7))    # every alignment before
+        array = np.array([[s["t"], s["x"], s["y"], s["heading"]] for s in msg["result"]["path"]],
+                         dtype=float).reshape(-1, 4)
+        fast = recorder.encode_with_path(encode, {**msg, "result": {**msg["result"],
+                                                                    "path": array}})
+        assert fast == encode(msg), k
+
+
+def test_trial_records_with_path_arrays_read_back_as_written(tmp_path):
+    rng = np.random.default_rng(5)
+    msgs = [trial(k, rng, N_SAMPLES) for k in range(30)]
+    arrays = [{**m, "result": {**m["result"], "path": np.array(
+        [[s["t"], s["x"], s["y"], s["heading"]] for s in m["result"]["path"]]).reshape(-1, 4)}}
+        for m in msgs]
+    path = write_bag(tmp_path / "bag", [("/trials", m) for m in arrays])
+    run = read_run(path.parent)
+    for expected, got in zip(msgs, run.trials, strict=True):
+        assert_fields_equal(expected, got, "trial")
+    assert [t for t, _ in rosbags_messages(path)] == ["/trials"] * 30

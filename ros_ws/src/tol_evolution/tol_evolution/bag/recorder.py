@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import json
 import re
+import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from mcap.reader import make_reader
 from mcap.writer import CompressionType
@@ -129,6 +131,33 @@ class _Topic:
     count: int = 0
 
 
+# A path sample nobody records: marks where a path's elements go in an encoded record.
+_SENTINEL = (1.2345678901234567e-300, -9.87654321e-299, 3.3e-301, -4.4e-302)
+_SENTINEL_BYTES = struct.pack("<4d", *_SENTINEL)
+
+
+def encode_with_path(encode: Any, message: dict[str, Any]) -> bytes:
+    """CDR of a /trials record whose ``result.path`` is an (n, 4) float array (t, x, y,
+    heading), byte for byte what ``encode`` gives for the same path as n PathSample mappings,
+    ~10x faster for 251-sample paths (the bag writer was half of the orchestrator's time at 256
+    workers: scripts/bench --scheduler).
+
+    A sequence of PathSample (four float64) is its length (uint32), padding to 8, then the
+    floats as they are; the fields after it start 8-aligned whatever its length. So the record
+    is encoded with an empty path and with one sentinel sample, the length field is where the
+    two first differ, the elements go where the sentinel is, and the array's bytes are put
+    there."""
+    result = message["result"]
+    path = np.ascontiguousarray(result["path"], dtype="<f8").reshape(-1, 4)
+    empty = encode({**message, "result": {**result, "path": []}})
+    marked = encode({**message, "result": {**result, "path": [dict(zip(
+        ("t", "x", "y", "heading"), _SENTINEL, strict=True))]}})
+    at = next(k for k, (a, b) in enumerate(zip(empty, marked)) if a != b)
+    start = marked.index(_SENTINEL_BYTES, at + 4)
+    return (empty[:at] + struct.pack("<I", len(path)) + empty[at + 4:start] + path.tobytes()
+            + empty[start:])
+
+
 class BagWriter:
     """Writes one MCAP file of a run's bag. ``close`` finishes it and rewrites
     metadata.yaml for every file in the bag directory."""
@@ -163,15 +192,21 @@ class BagWriter:
         return t
 
     def write(self, topic: str, message: Any, log_time_ns: int | None = None) -> None:
-        """Record a message (an rclpy message object or a dict of its fields)."""
+        """Record a message (an rclpy message object or a dict of its fields; a /trials
+        record's ``result.path`` may be an (n, 4) array: see encode_with_path)."""
         if self.closed:
             raise BagError(f"{self.path} is closed")
         t = self._topic(topic)
         now = time.time_ns() if log_time_ns is None else log_time_ns
         self.start_ns = now if self.start_ns is None else min(self.start_ns, now)
         self.end_ns = max(self.end_ns, now)
-        self._writer.add_message(t.channel_id, log_time=now, publish_time=now,
-                                 data=t.encode(message), sequence=t.count)
+        if topic == "/trials" and isinstance(message, dict) and isinstance(
+                message.get("result", {}).get("path"), np.ndarray):
+            data = encode_with_path(t.encode, message)
+        else:
+            data = t.encode(message)
+        self._writer.add_message(t.channel_id, log_time=now, publish_time=now, data=data,
+                                 sequence=t.count)
         t.count += 1
         # Messages wait in the writer's chunk; a finished chunk goes to the OS right away, so
         # a killed run loses at most the chunk in progress.

@@ -24,7 +24,7 @@ import numpy as np
 
 from tol_controller.body import Body, parse_body, tree_from_modules
 from tol_evolution.run.assessment import RobotResult, TrialKey, TrialScore
-from tol_sim.outcome import outcome_from_result, path_samples, result_fields
+from tol_sim.outcome import outcome_from_result, result_fields
 
 # RunEvent.KIND_*: what happened to a run that is not a result.
 EVENT_WORKER_FAILED = "worker_failed"
@@ -73,7 +73,9 @@ def trial_record(s: TrialScore) -> dict[str, Any]:
     result = result_fields(out, f"robot-{s.robot_id}/iter-{s.iteration}", s.candidate,
                            str(out.extras.get("worker", "")))
     result["target"] = {"x": float(out.target[0]), "y": float(out.target[1]), "z": 0.0}
-    result["path"] = path_samples(out.path)
+    # The (n, 4) array itself: BagWriter encodes it in one piece (recorder.encode_with_path);
+    # path_samples(out.path) gives the same record as PathSample mappings.
+    result["path"] = np.asarray(out.path, dtype=float).reshape(-1, 4)
     return {"robot_id": s.robot_id, "generation": s.generation, "phase": s.phase,
             "iteration": s.iteration, "candidate": s.candidate, "weights": _floats(s.weights),
             "target_index": s.target_index, "target_direction": s.direction,
