@@ -617,7 +617,7 @@ def recorder_bench(records: int, duration: float) -> tuple[list[str], dict[str, 
     import tempfile
 
     from tol_evolution.bag.reader import read_run
-    from tol_evolution.bag.recorder import BagWriter
+    from tol_evolution.bag.recorder import BagWriter, encode_with_path
     from tol_evolution.bag.records import trial_record
 
     batch = example_batch(duration, brains=1)
@@ -636,7 +636,7 @@ def recorder_bench(records: int, duration: float) -> tuple[list[str], dict[str, 
         bag = Path(tmp) / "bag"
         writer = BagWriter(bag)
         writer.write("/trials", dicts[0])      # schema, channel and encoder built once
-        cdr = len(writer._topic("/trials").encode(dicts[0]))
+        cdr = len(encode_with_path(writer._topic("/trials").encode, dicts[0]))
         t0 = time.perf_counter()
         for d in dicts[1:]:
             writer.write("/trials", d)
