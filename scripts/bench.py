@@ -13,6 +13,7 @@ import pstats
 import signal
 import statistics
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -280,6 +281,58 @@ def rates(args) -> None:
                   f"  L {np.nanmedian(t['length']):.3f}  median |diff| vs {ref:g} Hz: disp "
                   f"{d_disp:.3f}, L {d_len:.3f}  fitness rank corr. {rho:.2f}  shipped fitness "
                   f"{t['fitness'][-1]:.4f}")
+
+
+def hosts_bench(args) -> None:
+    """Trials per second with 2 workers on this host against 1 worker on each of 2 network
+    hosts (Linux network namespaces, as tests/integration/test_hosts.py builds them), the
+    campaign's host apart; same run, same results."""
+    import json
+    import tempfile
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "integration"))
+    from netns import Hosts, unavailable
+
+    why = unavailable()
+    if why:
+        raise SystemExit(f"hosts: {why}")
+    ros2 = Path(__file__).resolve().parent / "bin" / "ros2"
+    preset = Path(__file__).resolve().parents[1] / "tests" / "data" / "hosts.yaml"
+    cmd = [str(ros2), "run", "tol_evolution", "experiment", "--preset", args.hosts_preset or
+           str(preset), "--mode", "evolution_learning", "--seed", "1"]
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    rows = {}
+    for _ in range(args.repeats_hosts):
+        out = Path(tempfile.mkdtemp()) / "run"
+        proc = subprocess.run([*cmd, "--workers", "2", "--out", str(out)], capture_output=True,
+                              text=True, env={**os.environ,
+                                              "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+        if proc.returncode:
+            raise SystemExit(proc.stderr[-2000:])
+        s = json.loads(proc.stdout.strip().splitlines()[-1])
+        rows.setdefault("one host, 2 workers", []).append(s["trials"] / s["wall_time"])
+        with Hosts(3) as hosts:
+            env = hosts.env(int(domain))
+            for k in (0, 1):
+                hosts.popen(k, [str(ros2), "run", "tol_sim", "worker_pool", "--workers", "1",
+                                "--prefix", f"/bench_host_{k}"], env,
+                            Path(tempfile.mkdtemp()) / "pool.log")
+            time.sleep(3.0)
+            out = Path(tempfile.mkdtemp()) / "run"
+            log = Path(tempfile.mkdtemp()) / "run.log"
+            run = hosts.popen(2, [*cmd, "--workers", "0", "--discover", "--out", str(out)], env,
+                              log)
+            if run.wait(timeout=900) != 0:
+                raise SystemExit(log.read_text()[-2000:])
+            s = json.loads(log.read_text().strip().splitlines()[-1])
+            rows.setdefault("2 hosts x 1 worker", []).append(s["trials"] / s["wall_time"])
+    print(f"hosts: {preset.name} (evolution_learning, seed 1), {args.repeats_hosts} repeats; "
+          f"trials/s of the run (its own wall time, discovery and start-up apart)")
+    for label, rates in rows.items():
+        print(f"  {label:20}: {statistics.median(rates):5.2f} trials/s (median; "
+              f"{', '.join(f'{r:.2f}' for r in rates)})")
+    one, two = (statistics.median(r) for r in rows.values())
+    print(f"  across hosts / one host: {two / one:.2f}")
 
 
 def orchestration(args) -> None:
@@ -856,6 +909,10 @@ def main() -> None:
     ap.add_argument("--preset", default="quick")
     ap.add_argument("--mode", default="evolution_learning")
     ap.add_argument("--generations", type=int, default=1)
+    ap.add_argument("--hosts", action="store_true",
+                    help="2 workers on this host vs 1 on each of 2 network-namespace hosts")
+    ap.add_argument("--hosts-preset", default=None)
+    ap.add_argument("--repeats-hosts", type=int, default=3)
     ap.add_argument("--scheduler", action="store_true",
                     help="Scheduler, scoring and recording at 64-256 fake workers; the recorder")
     ap.add_argument("--workers", type=int, nargs="+", default=[64, 128, 256],
@@ -875,7 +932,9 @@ def main() -> None:
     ap.add_argument("--top", type=int, default=15,
                     help="--scheduler: functions listed from the profile (0: no profile)")
     args = ap.parse_args()
-    if args.scheduler:
+    if args.hosts:
+        hosts_bench(args)
+    elif args.scheduler:
         scheduler_bench(args)
     elif args.orchestration:
         orchestration(args)

@@ -268,6 +268,7 @@ class EvolutionRun:
         except BaseException:
             self.unlock()
             raise
+        self.progress.started = time.monotonic()   # the run's own time, not its workers' start
         ea = MuPlusLambda(self.cfg.evolution, self.seed, self._init, self._crossover,
                           self._mutate)
         p = self.progress
