@@ -101,7 +101,12 @@ class Client:
     def call(self, client, request, timeout: float = 60.0):
         """Call a service with a spin_once loop (spin_until_future_complete leaks in this
         rclpy wheel, see ROS2-FROM-PIP)."""
-        self.spin_until(client.service_is_ready, 30.0, f"service {client.srv_name}")
+        if not client.service_is_ready():
+            self.spin_until(client.service_is_ready, 30.0, f"service {client.srv_name}")
+            # service_is_ready means the request path is matched; the response path may match
+            # a moment later, and a response sent before that is lost (seen once in ~100 CI
+            # runs): give discovery a second to finish.
+            self.spin_for(1.0)
         future = client.call_async(request)
         self.spin_until(future.done, timeout, f"a response from {client.srv_name}")
         return future.result()

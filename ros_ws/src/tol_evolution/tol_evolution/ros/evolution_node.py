@@ -79,45 +79,44 @@ def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, wo
         run.unlock()
 
 
-def campaign_over_ros(campaign: Campaign, workers: int, discover: bool,
-                      ros_args: list[str]) -> dict:
-    """A campaign over one pool of sim_node workers, as a node named ``campaign``; a worker
-    problem is raised as RunError."""
-    campaign.claim()
+@contextmanager
+def ros_node(name: str, ros_args: list[str]) -> Iterator[Node]:
+    """rclpy and one node named ``name`` for the length of the block; a worker problem comes
+    out as RunError (the commands print it), a ROS shutdown as KeyboardInterrupt."""
     rclpy.init(args=ros_args)
-    node = rclpy.create_node("campaign")
+    node = rclpy.create_node(name)
     try:
-        with worker_pool(node, campaign.cfg, workers, discover,
-                         str(campaign.out / "workers"), campaign.log) as pool:
-            campaign.backend = pool
-            return campaign.run()
+        yield node
     except WorkerError as exc:
         raise RunError(str(exc)) from None
     except ExternalShutdownException:
         raise KeyboardInterrupt from None
     finally:
-        campaign.release()
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def campaign_over_ros(campaign: Campaign, workers: int, discover: bool,
+                      ros_args: list[str]) -> dict:
+    """`campaign` over one pool of sim_node workers, as a node named ``campaign``; every run
+    directory is claimed before any worker starts."""
+    campaign.claim()
+    try:
+        with ros_node("campaign", ros_args) as node, worker_pool(
+                node, campaign.cfg, workers, discover, str(campaign.out / "workers"),
+                campaign.log) as pool:
+            campaign.backend = pool
+            return campaign.run()
+    finally:
+        campaign.release()
 
 
 def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, workers: int, out: str,
                  resume: bool, discover: bool, ros_args: list[str]) -> dict:
-    """`experiment` over ROS: a node named ``experiment`` for the length of the run. A worker
-    problem is raised as RunError (the command prints it)."""
-    rclpy.init(args=ros_args)
-    node = rclpy.create_node("experiment")
-    try:
+    """`experiment` over ROS: a node named ``experiment`` for the length of the run."""
+    with ros_node("experiment", ros_args) as node:
         return run_with_workers(node, cfg, mode, seed, workers, out, resume, discover, print)
-    except WorkerError as exc:
-        raise RunError(str(exc)) from None
-    except ExternalShutdownException:
-        raise KeyboardInterrupt from None
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
 
 
 def node_main(args: list[str] | None = None) -> None:
