@@ -25,7 +25,7 @@ from datetime import datetime
 from pathlib import Path
 
 from tol_evolution.cli.executables import executable
-from tol_evolution.cli.experiment import split_ros_args
+from tol_evolution.cli.experiment import command_errors, split_ros_args
 from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import MODES, ConfigError, load_config
 from tol_evolution.run.evolution import RunError
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
         print(f"{prog}: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     out = args.out or Path("runs") / datetime.now().strftime("%Y-%m-%dT%H-%M-%S")
-    try:
+    with command_errors(prog):
         campaign = Campaign(cfg, args.methods, args.repetitions, out, None,
                             log=lambda line: print(line, flush=True))
         workers = "in this process" if args.in_process else (
@@ -108,11 +108,6 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
             print(f"report: {summary['report']}", flush=True)
         print(f"{prog}: runs{'' if args.no_analysis else ' and analysis'} took "
               f"{(time.monotonic() - started) / 60:.1f} min", flush=True)
-    except (RunError, ConfigError) as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except KeyboardInterrupt:
-        raise SystemExit(130) from None
     print(json.dumps(summary))
 
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
 from tol_evolution.run.evolution import EvolutionRun, RunError
@@ -57,6 +59,19 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     return argv, []
 
 
+@contextmanager
+def command_errors(prog: str) -> Iterator[None]:
+    """What a command says when a run cannot go on: ``prog: reason`` on stderr and exit code 2
+    for a RunError or ConfigError; exit code 130 for Ctrl-C."""
+    try:
+        yield
+    except (RunError, ConfigError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        raise SystemExit(130) from None
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = parser()
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
@@ -69,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"experiment: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
-    try:
+    with command_errors("experiment"):
         if args.in_process:
             summary = run_in_process(cfg, args.mode, args.seed, args.out, args.resume)
         else:
@@ -77,11 +92,6 @@ def main(argv: list[str] | None = None) -> None:
 
             summary = run_over_ros(cfg, args.mode, args.seed, args.workers, args.out,
                                    args.resume, args.discover, ros_args)
-    except (RunError, ConfigError) as exc:
-        print(f"experiment: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except KeyboardInterrupt:
-        raise SystemExit(130) from None
     print(json.dumps(summary))
 
 
