@@ -351,3 +351,47 @@ def test_a_run_directory_is_held_by_the_process_writing_it(learning_run, tmp_pat
     assert run_once(out, resume=True)["best_fitness"] == summary["best_fitness"]
     lock = (out / "run.lock").read_text()
     assert lock.startswith(f"process {os.getpid()} ")
+
+
+# --- record.path_every: thinner bags, the same run ------------------------------------------
+
+@pytest.mark.parametrize("every, rows", [(1, list(range(16))), (5, [0, 5, 10, 15]),
+                                         (7, [0, 7, 14, 15]), (0, [])])
+def test_thinned_keeps_every_kth_sample_and_the_last(every, rows):
+    from tol_evolution.bag.records import thinned
+
+    path = np.arange(16 * 4, dtype=float).reshape(16, 4)
+    assert thinned(path, every).tolist() == path[rows].tolist()
+
+
+def test_a_run_recording_every_fifth_path_sample_is_the_same_run(learning_run, tmp_path):
+    src, summary = learning_run
+    cfg = load_config(config_to_dict(CFG) | {"record": {"path_every": 5}})
+    out = tmp_path / "thin"
+    thin = EvolutionRun(cfg, "evolution_learning", 1, out, InProcessBackend(TrialRunner()),
+                        log=quiet).run()
+    for key in ("robots_built", "evaluations", "trials", "best_id", "best_fitness",
+                "population"):
+        assert thin[key] == summary[key], key
+    full, part = read_run(src), read_run(out)
+    assert sorted(individuals(part)) == sorted(individuals(full))
+    by_key = {full.trial_key(t): t for t in full.trials}
+    for t in part.trials:
+        whole = [(p.t, p.x, p.y) for p in by_key[part.trial_key(t)].result.path]
+        kept = [(p.t, p.x, p.y) for p in t.result.path]
+        assert kept == (whole[::5] + ([whole[-1]] if (len(whole) - 1) % 5 else [])), "path"
+        assert (t.fitness, t.beta) == (by_key[part.trial_key(t)].fitness,
+                                       by_key[part.trial_key(t)].beta)
+    with pytest.raises(Exception, match="record.path_every"):
+        load_config(config_to_dict(CFG) | {"record": {"path_every": -1}})
+
+
+def test_a_run_recorded_before_a_setting_existed_still_resumes(learning_run, tmp_path):
+    """run.json written before record.path_every: the setting takes its default (1)."""
+    src, summary = learning_run
+    out = copy_run(src, tmp_path / "old")
+    info = json.loads((out / "run.json").read_text())
+    del info["config"]["record"]
+    (out / "run.json").write_text(json.dumps(info))
+    resumed = run_once(out, resume=True)
+    assert resumed["trials_replayed"] == resumed["trials"] == summary["trials"]

@@ -67,15 +67,30 @@ def trial_key_of(record: Any) -> TrialKey:
             int(record.candidate), int(record.target_index))
 
 
-def trial_record(s: TrialScore) -> dict[str, Any]:
-    """tol_msgs/TrialRecord fields of a scored trial, its whole outcome included."""
+def thinned(path: np.ndarray, every: int) -> np.ndarray:
+    """Every ``every``-th row of a path and its last one (config record.path_every); none for
+    0, all for 1."""
+    path = np.asarray(path, dtype=float).reshape(-1, 4)
+    if every == 1 or len(path) == 0:
+        return path
+    if every == 0:
+        return path[:0]
+    rows = list(range(0, len(path), every))
+    if rows[-1] != len(path) - 1:
+        rows.append(len(path) - 1)
+    return path[rows]
+
+
+def trial_record(s: TrialScore, path_every: int = 1) -> dict[str, Any]:
+    """tol_msgs/TrialRecord fields of a scored trial, its whole outcome included (its path
+    thinned to every ``path_every``-th sample: config record.path_every)."""
     out = s.outcome
     result = result_fields(out, f"robot-{s.robot_id}/iter-{s.iteration}", s.candidate,
                            str(out.extras.get("worker", "")))
     result["target"] = {"x": float(out.target[0]), "y": float(out.target[1]), "z": 0.0}
     # The (n, 4) array itself: BagWriter encodes it in one piece (recorder.encode_with_path);
     # path_samples(out.path) gives the same record as PathSample mappings.
-    result["path"] = np.asarray(out.path, dtype=float).reshape(-1, 4)
+    result["path"] = thinned(out.path, path_every)
     return {"robot_id": s.robot_id, "generation": s.generation, "phase": s.phase,
             "iteration": s.iteration, "candidate": s.candidate, "weights": _floats(s.weights),
             "target_index": s.target_index, "target_direction": s.direction,

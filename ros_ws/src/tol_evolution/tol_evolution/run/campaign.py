@@ -31,7 +31,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tol_evolution.run.config import ExperimentConfig, config_to_dict, validate_mode
+from tol_evolution.run.config import (
+    ExperimentConfig,
+    config_to_dict,
+    same_config,
+    validate_mode,
+)
 from tol_evolution.run.evolution import EvolutionRun, RunError
 from tol_evolution.run.scheduler import Backend, Finished
 
@@ -193,7 +198,11 @@ class Campaign:
                 recorded = json.loads(path.read_text())
             except ValueError as exc:
                 raise RunError(f"{path} is not JSON ({exc})") from None
-            if recorded != json.loads(json.dumps(self.info)):
+            if not (isinstance(recorded, dict)
+                    and {k: v for k, v in recorded.items() if k != "config"}
+                    == {k: v for k, v in json.loads(json.dumps(self.info)).items()
+                        if k != "config"}
+                    and same_config(recorded.get("config"), self.cfg)):
                 raise RunError(f"{self.out} holds another campaign (methods, repetitions or "
                                f"config differ; see {path}): choose another --out")
         elif self.out.is_dir() and any(self.out.iterdir()):

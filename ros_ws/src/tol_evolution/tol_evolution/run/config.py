@@ -166,6 +166,20 @@ def _check_neat(neat: Any) -> dict[str, float | int]:
 
 
 @dataclass(frozen=True)
+class RecordParams:
+    """What each /trials record keeps of its trial (everything by default).
+
+    ``path_every``: every k-th 0.2 s path sample, the last one always; 0 keeps none. The
+    path is most of a record (8.0 of 8.3 KB for a 50 s trial, ~27 GB for the paper's ten
+    Evolution + Learning runs); the scores, distances and path length are kept whatever k."""
+
+    path_every: int = 1
+
+    def __post_init__(self) -> None:
+        require_int("path_every", self.path_every, 0)
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     """A whole experiment's parameters; build it with ``load_config``.
 
@@ -181,6 +195,7 @@ class ExperimentConfig:
     controller: Mapping[str, Any]
     fitness: Mapping[str, Any]
     genome: GenomeParams
+    record: RecordParams = field(default_factory=RecordParams)
 
     def physics_settings(self) -> PhysicsSettings:
         """The simulator's PhysicsSettings (imports tol_sim, hence pybullet)."""
@@ -296,7 +311,7 @@ def _source_tree(source: str | os.PathLike | Mapping[str, Any]) -> dict[str, Any
 
 
 _SECTIONS: tuple[str, ...] = ("name", "evolution", "learning", "trial", "physics", "controller",
-                              "fitness", "genome")
+                              "fitness", "genome", "record")
 
 
 def _mapping(tree: Mapping[str, Any], key: str) -> Mapping[str, Any]:
@@ -382,6 +397,7 @@ def _build(tree: Mapping[str, Any]) -> ExperimentConfig:
         controller=MappingProxyType(controller),
         fitness=MappingProxyType(_settings(FitnessParams, _mapping(tree, "fitness"), "fitness")),
         genome=genome,
+        record=_params(RecordParams, tree.get("record") or {}, "record"),
     )
 
 
@@ -411,3 +427,15 @@ def _plain(value: Any) -> Any:
 def config_to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
     """The full resolved configuration as plain JSON data; ``load_config`` accepts it back."""
     return _plain(cfg)
+
+
+def same_config(recorded: Any, cfg: ExperimentConfig) -> bool:
+    """Whether a config recorded by a run (its run.json) is ``cfg``: read back through
+    load_config first, so a run recorded before a setting existed (it takes the setting's
+    default) still counts as the same."""
+    if recorded == config_to_dict(cfg):
+        return True
+    try:
+        return config_to_dict(load_config(recorded)) == config_to_dict(cfg)
+    except (ConfigError, TypeError, ValueError):
+        return False

@@ -50,7 +50,12 @@ from tol_evolution.run.assessment import (
     learning_batches,
     rng_for,
 )
-from tol_evolution.run.config import ExperimentConfig, config_to_dict, validate_mode
+from tol_evolution.run.config import (
+    ExperimentConfig,
+    config_to_dict,
+    same_config,
+    validate_mode,
+)
 from tol_evolution.run.scheduler import Backend, Progress, Scheduler
 
 _RNG_LEARN = 1
@@ -153,7 +158,10 @@ class EvolutionRun:
                 recorded = json.loads(run_file.read_text()) if run_file.exists() else None
             except ValueError as exc:
                 raise RunError(f"{run_file} is not JSON ({exc}): it cannot be resumed") from None
-            if recorded != json.loads(json.dumps(self.run_info)):
+            if not (isinstance(recorded, dict)
+                    and {k: v for k, v in recorded.items() if k != "config"}
+                    == {"mode": self.mode, "seed": self.seed}
+                    and same_config(recorded.get("config"), self.cfg)):
                 raise RunError(f"{self.out} holds a run with another mode, seed or config; "
                                f"resume it with the same ones (see {run_file})")
             repaired = []
@@ -237,7 +245,7 @@ class EvolutionRun:
 
     def _record_trials(self, writer: BagWriter, scores: list[TrialScore]) -> None:
         for s in scores:
-            writer.write("/trials", trial_record(s))
+            writer.write("/trials", trial_record(s, self.cfg.record.path_every))
             self._new_trials += 1
             if self._new_trials == self._kill_after:
                 # The crash test's kill point (KILL_AFTER_ENV): as kill -9, nothing flushed.

@@ -65,3 +65,5 @@ genome:
     weight_replace: 0.1
     max_weight: 8.0
     start_mutations: 10
+record:                  # what each /trials record keeps (bag size: docs/evolution.md)
+  path_every: 1          # every k-th 0.2 s path sample and the last; 0: none. 1 keeps all
