@@ -382,7 +382,7 @@ def test_a_run_recording_every_fifth_path_sample_is_the_same_run(learning_run, t
         assert kept == (whole[::5] + ([whole[-1]] if (len(whole) - 1) % 5 else [])), "path"
         assert (t.fitness, t.beta) == (by_key[part.trial_key(t)].fitness,
                                        by_key[part.trial_key(t)].beta)
-    with pytest.raises(Exception, match="record.path_every"):
+    with pytest.raises(Exception, match=r"record\.path_every"):
         load_config(config_to_dict(CFG) | {"record": {"path_every": -1}})
 
 
