@@ -28,9 +28,9 @@ from pathlib import Path
 RESTART_DELAY = 1.0     # s before a dead worker is started again (no busy loop on a crash)
 
 
-def _die_with_parent() -> None:
-    """In a worker (Linux): get SIGKILL when the pool dies, even by kill -9, so no orphaned
-    simulator keeps running."""
+def die_with_parent() -> None:
+    """In a worker (Linux): get SIGKILL when the process that started it dies, even by
+    kill -9, so no orphaned simulator keeps running."""
     try:
         import ctypes
 
@@ -53,6 +53,26 @@ def sim_node_executable() -> str:
     return os.path.join(get_package_prefix("tol_sim"), "lib", "tol_sim", "sim_node")
 
 
+def start_worker(name: str, ros_args: list[str], log_dir: str | os.PathLike | None = None,
+                 exe: str | None = None) -> subprocess.Popen:
+    """One trial worker: ``sim_node`` with ``live:=false`` in namespace ``name`` and the given
+    ``--ros-args``, its output to LOG_DIR/<name>.log (else nowhere), in a session of its own
+    and killed when its starter dies. The pool here and the experiment's RosWorkers both
+    start their workers with it."""
+    args = [exe or sim_node_executable(), "--ros-args", "-r", f"__ns:={name}", "-p",
+            "live:=false", *ros_args]
+    log = subprocess.DEVNULL
+    if log_dir is not None:
+        os.makedirs(log_dir, exist_ok=True)
+        log = open(os.path.join(log_dir, f"{name.strip('/')}.log"), "ab")  # noqa: SIM115
+    try:
+        return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True, preexec_fn=die_with_parent)
+    finally:
+        if log is not subprocess.DEVNULL:
+            log.close()
+
+
 class Pool:
     """N sim_node processes kept alive until ``stop``."""
 
@@ -66,17 +86,7 @@ class Pool:
         self.restarts = 0
 
     def _start(self, name: str) -> None:
-        args = [self.exe, "--ros-args", "-r", f"__ns:={name}", "-p", "live:=false",
-                *self.ros_args]
-        log = subprocess.DEVNULL
-        if self.log_dir is not None:
-            self.log_dir.mkdir(parents=True, exist_ok=True)
-            log = open(self.log_dir / f"{name.strip('/')}.log", "ab")  # noqa: SIM115
-        self.procs[name] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
-                                            start_new_session=True,
-                                            preexec_fn=_die_with_parent)
-        if log is not subprocess.DEVNULL:
-            log.close()
+        self.procs[name] = start_worker(name, self.ros_args, self.log_dir, self.exe)
 
     def start(self) -> None:
         for name in self.names:

@@ -34,12 +34,21 @@ from pathlib import Path
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import (
+    Attachment,
+    AttachmentIndex,
     Channel,
     Chunk,
+    ChunkIndex,
     DataEnd,
     Footer,
+    Header,
     Message,
+    MessageIndex,
+    Metadata,
+    MetadataIndex,
     Schema,
+    Statistics,
+    SummaryOffset,
 )
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import MCAP0_MAGIC
@@ -87,26 +96,26 @@ class Scan:
         return "; ".join(parts)
 
 
+# Records read here, and records only parsed to check them (the recorder's indexes, summary).
+_READ = {Opcode.CHUNK: Chunk, Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel,
+         Opcode.DATA_END: DataEnd, Opcode.FOOTER: Footer}
+_CHECKED = {Opcode.HEADER: Header, Opcode.MESSAGE_INDEX: MessageIndex,
+            Opcode.CHUNK_INDEX: ChunkIndex, Opcode.ATTACHMENT: Attachment,
+            Opcode.ATTACHMENT_INDEX: AttachmentIndex, Opcode.STATISTICS: Statistics,
+            Opcode.METADATA: Metadata, Opcode.METADATA_INDEX: MetadataIndex,
+            Opcode.SUMMARY_OFFSET: SummaryOffset}
+
+
 def _parse(opcode: int, body: bytes):
-    """The record of one opcode from its body bytes (mcap's parsers), None for a type the
-    recorder never writes and nobody reads here (attachments, indexes are parsed to check)."""
+    """The record of one opcode from its body bytes (mcap's parsers); None for one that is only
+    checked (indexes, statistics, attachments) or a user extension (0x80 and up)."""
     stream = ReadDataStream(BytesIO(body))
     if opcode == Opcode.MESSAGE:
         return Message.read(stream, len(body))
-    readers = {Opcode.CHUNK: Chunk, Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel,
-               Opcode.DATA_END: DataEnd, Opcode.FOOTER: Footer}
-    cls = readers.get(opcode)
-    if cls is not None:
-        return cls.read(stream)
-    from mcap import records as r
-
-    others = {Opcode.HEADER: r.Header, Opcode.MESSAGE_INDEX: r.MessageIndex,
-              Opcode.CHUNK_INDEX: r.ChunkIndex, Opcode.ATTACHMENT: r.Attachment,
-              Opcode.ATTACHMENT_INDEX: r.AttachmentIndex, Opcode.STATISTICS: r.Statistics,
-              Opcode.METADATA: r.Metadata, Opcode.METADATA_INDEX: r.MetadataIndex,
-              Opcode.SUMMARY_OFFSET: r.SummaryOffset}
-    if opcode in others:
-        others[opcode].read(stream)
+    if opcode in _READ:
+        return _READ[opcode].read(stream)
+    if opcode in _CHECKED:
+        _CHECKED[opcode].read(stream)
         return None
     if opcode >= 0x80:      # reserved for user extensions: skipped, as the spec says
         return None

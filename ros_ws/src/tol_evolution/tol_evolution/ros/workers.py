@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from ament_index_python.packages import get_package_prefix
 from geometry_msgs.msg import Point
 from rcl_interfaces.srv import GetParameters
 from rclpy import spin_once
@@ -33,6 +32,7 @@ from tol_msgs.srv import RunTrials
 from tol_controller.messages import body_to_msg, brain_to_msg
 from tol_evolution.run.assessment import Batch
 from tol_sim.outcome import STATUS_INVALID, TrialOutcome, outcome_from_result
+from tol_sim.worker_pool import start_worker
 
 SERVICE_TYPE = "tol_msgs/srv/RunTrials"
 
@@ -62,17 +62,6 @@ def outcomes_from(batch: Batch, response: RunTrials.Response) -> list[TrialOutco
     return [outcome_from_result(r) for r in response.results]
 
 
-def _die_with_parent() -> None:
-    """In a spawned worker (Linux): get SIGKILL when the experiment process dies, even by
-    kill -9, so no orphaned simulator keeps running."""
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
-
-
 @dataclass
 class _Check:
     """A worker found on the graph whose settings are being read."""
@@ -82,9 +71,11 @@ class _Check:
     future: object = None
 
 
-def settings_problem(expected: dict[str, Any], names: list[str], response: Any) -> str:
+def settings_problem(expected: dict[str, Any], response: Any) -> str:
     """What differs between the settings a run needs and a worker's parameters (a
-    GetParameters response for ``names``), '' when nothing does."""
+    GetParameters response for the names of ``expected``, in their order), '' when nothing
+    does."""
+    names = list(expected)
     values = list(getattr(response, "values", []) or [])
     if len(values) != len(names):
         return f"it answered {len(values)} of {len(names)} settings"
@@ -204,18 +195,8 @@ class RosWorkers:
             self.workers.append(w)
 
     def _start(self, w: _Worker) -> None:
-        exe = os.path.join(get_package_prefix("tol_sim"), "lib", "tol_sim", "sim_node")
-        args = [exe, "--ros-args", "-r", f"__ns:={w.name}", "-p", "live:=false"]
-        for p in w.params:
-            args += ["-p", p]
-        log = subprocess.DEVNULL
-        if self.log_dir:
-            os.makedirs(self.log_dir, exist_ok=True)
-            log = open(os.path.join(self.log_dir, w.name.strip("/") + ".log"), "ab")  # noqa: SIM115
-        w.process = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
-                                     start_new_session=True, preexec_fn=_die_with_parent)
-        if log is not subprocess.DEVNULL:
-            log.close()
+        w.process = start_worker(w.name, [a for p in w.params for a in ("-p", p)],
+                                 self.log_dir or None)
         w.ready = False
 
     def discover(self, wait: float = 5.0, expected: dict[str, Any] | None = None,
@@ -265,8 +246,7 @@ class RosWorkers:
                 check.future = check.client.call_async(
                     GetParameters.Request(names=list(self._expected)))
             if check.future is not None and check.future.done():
-                problem = settings_problem(self._expected, list(self._expected),
-                                           check.future.result())
+                problem = settings_problem(self._expected, check.future.result())
                 self.node.destroy_client(check.client)
                 del self._checks[name]
                 if problem:

@@ -27,14 +27,14 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from tol_evolution.run.config import (
     ExperimentConfig,
     config_to_dict,
-    same_config,
+    same_run_file,
     validate_mode,
 )
 from tol_evolution.run.evolution import EvolutionRun, RunError
@@ -158,7 +158,6 @@ class RunState:
     summary: dict[str, Any] | None = None
     error: str = ""
     thread: threading.Thread | None = None
-    log: list[str] = field(default_factory=list)
 
 
 class Campaign:
@@ -198,11 +197,7 @@ class Campaign:
                 recorded = json.loads(path.read_text())
             except ValueError as exc:
                 raise RunError(f"{path} is not JSON ({exc})") from None
-            if not (isinstance(recorded, dict)
-                    and {k: v for k, v in recorded.items() if k != "config"}
-                    == {k: v for k, v in json.loads(json.dumps(self.info)).items()
-                        if k != "config"}
-                    and same_config(recorded.get("config"), self.cfg)):
+            if not same_run_file(recorded, self.info, self.cfg):
                 raise RunError(f"{self.out} holds another campaign (methods, repetitions or "
                                f"config differ; see {path}): choose another --out")
         elif self.out.is_dir() and any(self.out.iterdir()):

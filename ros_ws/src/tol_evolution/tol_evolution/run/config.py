@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import json
 import os
 import re
 from collections.abc import Mapping
@@ -427,6 +428,16 @@ def _plain(value: Any) -> Any:
 def config_to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
     """The full resolved configuration as plain JSON data; ``load_config`` accepts it back."""
     return _plain(cfg)
+
+
+def same_run_file(recorded: Any, expected: Mapping[str, Any], cfg: ExperimentConfig) -> bool:
+    """Whether a recorded run or campaign file (run.json, campaign.json: ``config`` and other
+    keys) is the one ``expected`` (the same keys) describes, its config ``cfg``."""
+    if not isinstance(recorded, Mapping):
+        return False
+    others = json.loads(json.dumps({k: v for k, v in expected.items() if k != "config"}))
+    return ({k: v for k, v in recorded.items() if k != "config"} == others
+            and same_config(recorded.get("config"), cfg))
 
 
 def same_config(recorded: Any, cfg: ExperimentConfig) -> bool:

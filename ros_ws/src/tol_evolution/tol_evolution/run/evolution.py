@@ -53,7 +53,7 @@ from tol_evolution.run.assessment import (
 from tol_evolution.run.config import (
     ExperimentConfig,
     config_to_dict,
-    same_config,
+    same_run_file,
     validate_mode,
 )
 from tol_evolution.run.scheduler import Backend, Progress, Scheduler
@@ -148,20 +148,14 @@ class EvolutionRun:
         bag = self.out / "bag"
         run_file = self.out / RUN_FILE
         self.lock()
-        existing = bag_files(bag) if bag.is_dir() else []
+        existing = bag_files(bag) if bag.is_dir() else []   # lock() refused them unless resume
         run: Any = None
-        if existing and not self.resume:
-            raise RunError(f"{self.out} already holds a run: use --resume to continue it or "
-                           f"choose another output directory")
         if self.resume and existing:
             try:
                 recorded = json.loads(run_file.read_text()) if run_file.exists() else None
             except ValueError as exc:
                 raise RunError(f"{run_file} is not JSON ({exc}): it cannot be resumed") from None
-            if not (isinstance(recorded, dict)
-                    and {k: v for k, v in recorded.items() if k != "config"}
-                    == {"mode": self.mode, "seed": self.seed}
-                    and same_config(recorded.get("config"), self.cfg)):
+            if not same_run_file(recorded, self.run_info, self.cfg):
                 raise RunError(f"{self.out} holds a run with another mode, seed or config; "
                                f"resume it with the same ones (see {run_file})")
             repaired = []
