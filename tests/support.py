@@ -30,6 +30,17 @@ def hinge(rotation=0, **children):
     return {"type": "hinge", "rotation": rotation, "children": children}
 
 
+def chain_tree(n: int, kind: str = "brick") -> dict:
+    """The core with a straight chain of ``n`` modules on its front face (built without
+    recursion, so it can be thousands deep)."""
+    root = leaf = {"type": "core", "children": {}}
+    for _ in range(n):
+        nxt = {"type": kind, "children": {}}
+        leaf["children"]["front"] = nxt
+        leaf = nxt
+    return root
+
+
 def random_brain(body: Body, seed: int = 0, scale: float = 1.0) -> Brain:
     rng = np.random.default_rng(seed)
     return Brain.from_weights(body, rng.uniform(-scale, scale, Brain.size_for(body)))

@@ -24,6 +24,22 @@ ROOT = Path(__file__).resolve().parents[2]
 ROS2 = ROOT / "scripts" / "bin" / "ros2"
 
 
+def trials_request(body, brains, targets, duration: float = 2.0, rid: str = "test"):
+    """A tol_msgs/srv/RunTrials request: every brain toward every (x, y) target."""
+    from geometry_msgs.msg import Point
+    from tol_msgs.srv import RunTrials
+
+    from tol_controller.messages import body_to_msg, brain_to_msg
+
+    req = RunTrials.Request()
+    req.request.id = rid
+    req.request.body = body_to_msg(body)
+    req.request.brains = [brain_to_msg(b) for b in brains]
+    req.request.targets = [Point(x=float(x), y=float(y)) for x, y in targets]
+    req.request.duration = duration
+    return req
+
+
 def ros_env(domain: int) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain)

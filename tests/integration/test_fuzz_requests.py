@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 from geometry_msgs.msg import Point
-from rosproc import client, nodes
+from rosproc import client, nodes, trials_request
+from support import chain_tree
 from tol_msgs.msg import Module
 from tol_msgs.srv import RunTrials
 
@@ -36,7 +37,6 @@ from tol_controller.body import (
     parse_body,
     resolve_robot_file,
 )
-from tol_controller.messages import body_to_msg, brain_to_msg
 
 pytestmark = pytest.mark.ros
 
@@ -61,13 +61,7 @@ class Case:
 
 
 def make_request(body, brains, targets, duration=2.0, rid="fuzz") -> RunTrials.Request:
-    req = RunTrials.Request()
-    req.request.id = rid
-    req.request.body = body_to_msg(body)
-    req.request.brains = [brain_to_msg(b) for b in brains]
-    req.request.targets = [Point(x=float(x), y=float(y)) for x, y in targets]
-    req.request.duration = float(duration)
-    return req
+    return trials_request(body, brains, targets, float(duration), rid)
 
 
 def chain(n: int, kind: str = "brick") -> list[Module]:
@@ -230,16 +224,6 @@ def valid_extremes(good) -> list[Case]:
         out.append(Case(label, make_request(big, [random_brain(big, 1, 0.1)], [GOOD_TARGET],
                                             0.5), must_fail=False))
     return out
-
-
-def chain_tree(n: int, kind: str) -> dict:
-    """The same chain as a description tree (no recursion)."""
-    root = leaf = {"type": "core", "children": {}}
-    for _ in range(n):
-        child = {"type": kind, "children": {}}
-        leaf["children"]["front"] = child
-        leaf = child
-    return root
 
 
 def random_cases(good, rng: np.random.Generator, n: int) -> list[Case]:

@@ -30,8 +30,16 @@ def in_process(tmp_path: Path, preset: Path, mode: str, seed: int) -> Path:
 
 
 def pool(hosts: Hosts, host: int, prefix: str, env: dict, tmp_path: Path):
-    return hosts.popen(host, [str(ROS2), "run", "tol_sim", "worker_pool", "--workers", "1",
-                              "--prefix", prefix], env, tmp_path / f"pool{host}.log")
+    """A worker_pool of one worker on a host, returned once its sim_node serves (under load
+    a worker can take longer to start than the experiment's discovery waits)."""
+    logs = tmp_path / f"pool-logs-{prefix.strip('/')}-{len(hosts.procs)}"
+    proc = hosts.popen(host, [str(ROS2), "run", "tol_sim", "worker_pool", "--workers", "1",
+                              "--prefix", prefix, "--log-dir", str(logs)], env,
+                       tmp_path / f"pool{host}.log")
+    worker_log = logs / f"{prefix.strip('/')}_0.log"
+    wait_for(f"{prefix}_0 to serve", lambda: worker_log.exists()
+             and "trial worker ready" in worker_log.read_text(errors="replace"), 60)
+    return proc
 
 
 def wait_for(what: str, done, timeout: float) -> None:
@@ -51,7 +59,6 @@ def test_pools_on_two_hosts_are_found_and_a_host_that_drops_out_loses_no_trial(r
         env = hosts.env(ros_domain)
         pool(hosts, 0, "/host_a", env, tmp_path)
         pool(hosts, 1, "/host_b", env, tmp_path)
-        time.sleep(3.0)
         camp = hosts.popen(2, [str(ROS2), "run", "tol_evolution", "campaign", "--preset",
                                str(preset), "--methods", "evolution_learning",
                                "--repetitions", "1", "--workers", "0", "--discover",
@@ -83,7 +90,6 @@ def test_without_multicast_a_discovery_server_finds_the_hosts(ros_domain, tmp_pa
     with Hosts(3, multicast=False) as hosts:
         env = hosts.env(ros_domain)
         pool(hosts, 0, "/host_a", env, tmp_path)
-        time.sleep(3.0)
         # The control: with multicast blocked, SUBNET discovery finds nobody.
         blind = hosts.popen(2, [*experiment, "--out", str(tmp_path / "blind")], env,
                             tmp_path / "blind.log")
@@ -97,7 +103,6 @@ def test_without_multicast_a_discovery_server_finds_the_hosts(ros_domain, tmp_pa
         env_ds = hosts.env(ros_domain, ROS_DISCOVERY_SERVER=server)
         pool(hosts, 0, "/host_a", env_ds, tmp_path)
         pool(hosts, 1, "/host_b", env_ds, tmp_path)
-        time.sleep(3.0)
         out, log = tmp_path / "found", tmp_path / "found.log"
         run = hosts.popen(2, [*experiment, "--out", str(out)],
                           {**env_ds, "ROS_SUPER_CLIENT": "TRUE"}, log)

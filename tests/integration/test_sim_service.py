@@ -4,26 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import Point
-from rosproc import client, nodes
+from rosproc import client, nodes, trials_request
 from tol_msgs.msg import Module, TrialResult
 from tol_msgs.srv import RunTrials
 
 from tol_controller.body import load_body, resolve_robot_file
-from tol_controller.messages import body_to_msg, brain_to_msg
 from tol_sim.trial import TrialRunner
 
 pytestmark = pytest.mark.ros
 
 
-def request(body, brains, targets, duration=2.0, rid="test") -> RunTrials.Request:
-    req = RunTrials.Request()
-    req.request.id = rid
-    req.request.body = body_to_msg(body)
-    req.request.brains = [brain_to_msg(b) for b in brains]
-    req.request.targets = [Point(x=float(x), y=float(y)) for x, y in targets]
-    req.request.duration = duration
-    return req
+request = trials_request
 
 
 def test_service_runs_a_batch_like_the_in_process_trial_and_survives_bad_requests(ros_domain):

@@ -36,6 +36,7 @@ from types import MappingProxyType
 import numpy as np
 import pytest
 import yaml
+from support import chain_tree
 
 from tol_controller.body import (
     FACES,
@@ -225,16 +226,6 @@ def nodes_of(tree: dict) -> list[tuple[dict, list[dict]]]:
             stack.extend((c, [*ancestors, node]) for c in children.values()
                          if isinstance(c, dict))
     return out
-
-
-def chain_tree(n: int, kind: str = "brick") -> dict:
-    """The core with a straight chain of ``n`` modules on its front face (no recursion)."""
-    root = leaf = {"type": "core", "children": {}}
-    for _ in range(n):
-        nxt = {"type": kind, "children": {}}
-        leaf["children"]["front"] = nxt
-        leaf = nxt
-    return root
 
 
 def chain_json(n: int, kind: str = "brick") -> str:
