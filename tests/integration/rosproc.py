@@ -114,15 +114,20 @@ class Client:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.05)
 
+    def wait_for_service(self, client, timeout: float = 30.0) -> None:
+        """Wait until a service can answer this client.
+
+        service_is_ready means the request path is matched; the response path may match a
+        moment later, and a response sent before that is lost (seen in about 1 of 100 CI
+        runs): once ready, give discovery a second to finish."""
+        if not client.service_is_ready():
+            self.spin_until(client.service_is_ready, timeout, f"service {client.srv_name}")
+            self.spin_for(1.0)
+
     def call(self, client, request, timeout: float = 60.0):
         """Call a service with a spin_once loop (spin_until_future_complete leaks in this
         rclpy wheel, see ROS2-FROM-PIP)."""
-        if not client.service_is_ready():
-            self.spin_until(client.service_is_ready, 30.0, f"service {client.srv_name}")
-            # service_is_ready means the request path is matched; the response path may match
-            # a moment later, and a response sent before that is lost (seen once in ~100 CI
-            # runs): give discovery a second to finish.
-            self.spin_for(1.0)
+        self.wait_for_service(client)
         future = client.call_async(request)
         self.spin_until(future.done, timeout, f"a response from {client.srv_name}")
         return future.result()

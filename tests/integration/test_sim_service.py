@@ -101,7 +101,7 @@ def test_two_workers_in_namespaces_serve_side_by_side(ros_domain):
                  for k in (1, 2)]) as workers, client(ros_domain) as c:
         clients = [c.node.create_client(RunTrials, f"/w{k}/run_trials") for k in (1, 2)]
         for cli in clients:
-            c.spin_until(cli.service_is_ready, 30.0, cli.srv_name)
+            c.wait_for_service(cli)
         # Both requests in flight at once, one per worker.
         futures = [cli.call_async(request(body, [brain], [(0.0, 10.0)], rid=f"r{k}"))
                    for k, cli in enumerate(clients)]
