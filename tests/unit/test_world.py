@@ -11,7 +11,8 @@ import pytest
 
 from tol_controller.body import load_body, parse_body, robots_dir
 from tol_controller.controller import JOINT_LIMIT
-from tol_sim.world import CORE_SIZE, PhysicsSettings, World, layout
+from tol_controller.geometry import CORE_SIZE, layout
+from tol_sim.world import PhysicsSettings, World
 
 ROBOTS = ("spider", "snake", "gecko")
 BODIES = {name: load_body(robots_dir() / f"{name}.json") for name in ROBOTS}

@@ -1,35 +1,27 @@
 """PyBullet world: one modular robot on a plane, built from a tol_controller Body.
 
-Geometry and masses follow the RoboGen modules of the authors' code (SPEC-NOTES). Every rigid
-group of modules (the core or a hinge's moving side, with the bricks and hinge frames fixed
-to it) becomes one PyBullet link with a compound box shape, so a robot has as many links as
-hinges: the cheapest exact articulation. Each World owns its own PyBullet client (DIRECT by
-default), so many worlds run side by side in one process, and ``reset`` rebuilds the
-simulation from scratch so the same inputs always give the identical path.
+Geometry and masses are tol_controller.geometry's (the RoboGen modules of the authors' code,
+SPEC-NOTES). Every rigid group of modules (the core or a hinge's moving side, with the bricks
+and hinge frames fixed to it) becomes one PyBullet link with a compound box shape, so a robot
+has as many links as hinges: the cheapest exact articulation. Each World owns its own PyBullet
+client (DIRECT by default), so many worlds run side by side in one process, and ``reset``
+rebuilds the simulation from scratch so the same inputs always give the identical path.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
 
-from tol_controller.body import BRICK, CORE, FACE_YAW_DEG, HINGE, Body
+from tol_controller.body import Body
 from tol_controller.checks import require_int, require_number
 from tol_controller.controller import JOINT_LIMIT
+from tol_controller.geometry import Box, layout, local_frame, quaternion
 from tol_controller.steering import yaw_from_quaternion
 
-# Module geometry (m) and mass (kg), RoboGen subset as in the authors' code.
-CORE_SIZE = (0.089, 0.089, 0.045)
-CORE_MASS = 0.090
-BRICK_SIZE = (0.041, 0.041, 0.0355)
-BRICK_MASS = 0.0102
-HINGE_FRAME_SIZE = (0.022, 0.03575, 0.010)
-HINGE_FRAME_MASS = 0.0017
-HINGE_SERVO_SIZE = (0.0245, 0.02575, 0.015)
-HINGE_SERVO_MASS = 0.009
 # Servo: max effort (N m) and speed (rad/s) of the active hinge.
 SERVO_MAX_EFFORT = 0.1766
 SERVO_MAX_VELOCITY = 5.236
@@ -38,9 +30,6 @@ SERVO_GAIN = 0.9 / 0.125
 # The robot's spawn heading (deg, counter-clockwise from world +x): the authors' robot faced
 # world +y, so the targets at world 0, 120, 240 deg begin at -90, +30, +150 deg from its front.
 START_HEADING_DEG = 90.0
-
-_COLOURS = {CORE: (1.0, 0.85, 0.1, 1.0), BRICK: (0.2, 0.45, 0.9, 1.0),
-            HINGE: (0.9, 0.3, 0.2, 1.0)}
 
 
 @dataclass(frozen=True)
@@ -100,103 +89,6 @@ class PhysicsSettings:
         return int(round(n))
 
 
-@dataclass
-class _Box:
-    half: np.ndarray
-    pos: np.ndarray        # body frame at zero joint angles
-    rot: np.ndarray
-    mass: float
-    colour: tuple[float, float, float, float]
-
-
-@dataclass
-class _Link:
-    frame_pos: np.ndarray  # link frame in the body frame (zero joint angles)
-    frame_rot: np.ndarray
-    parent: int            # index into links, -1 = base (the core's group)
-    boxes: list[_Box] = field(default_factory=list)
-
-
-def _rz(deg: float) -> np.ndarray:
-    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _quat(rot: np.ndarray) -> list[float]:
-    """xyzw quaternion of a rotation matrix (rotations here are multiples of 90 degrees)."""
-    m = rot
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
-    return [float(v) for v in q]
-
-
-def _face_offset(mtype: str, face: str) -> np.ndarray:
-    """Attachment point of a face in the module frame (x away from the module's parent)."""
-    if mtype == CORE:
-        half = CORE_SIZE[0] / 2
-        d = _rz(FACE_YAW_DEG[face])[:, 0]
-        return d * half
-    if mtype == BRICK:
-        length, width = BRICK_SIZE[0], BRICK_SIZE[1]
-        return {"front": np.array([length, 0, 0]), "left": np.array([length / 2, width / 2, 0]),
-                "right": np.array([length / 2, -width / 2, 0])}[face]
-    return np.array([HINGE_FRAME_SIZE[0] + HINGE_SERVO_SIZE[0], 0.0, 0.0])
-
-
-def layout(body: Body) -> tuple[list[_Link], list[int]]:
-    """Rigid groups of the body as links, and the link index of each joint (body order)."""
-    links = [_Link(np.zeros(3), np.eye(3), -1)]
-    origin: dict[int, np.ndarray] = {}   # module index -> module frame origin (body frame)
-    link_of: dict[int, int] = {}         # module index -> link holding its children
-    joint_links: list[int] = []
-    for m in body.modules:
-        rot = m.orientation
-        if m.type == CORE:
-            origin[m.index] = np.zeros(3)
-            links[0].boxes.append(_Box(np.array(CORE_SIZE) / 2, np.zeros(3), np.eye(3),
-                                       CORE_MASS, _COLOURS[CORE]))
-            link_of[m.index] = 0
-            continue
-        parent = body.modules[m.parent]
-        o = origin[m.parent] + parent.orientation @ _face_offset(parent.type, m.face)
-        origin[m.index] = o
-        plink = link_of[m.parent]
-        if m.type == BRICK:
-            links[plink].boxes.append(_Box(np.array(BRICK_SIZE) / 2,
-                                           o + rot @ np.array([BRICK_SIZE[0] / 2, 0, 0]), rot,
-                                           BRICK_MASS, _COLOURS[BRICK]))
-            link_of[m.index] = plink
-        else:
-            fl, sl = HINGE_FRAME_SIZE[0], HINGE_SERVO_SIZE[0]
-            links[plink].boxes.append(_Box(np.array(HINGE_FRAME_SIZE) / 2,
-                                           o + rot @ np.array([fl / 2, 0, 0]), rot,
-                                           HINGE_FRAME_MASS, _COLOURS[HINGE]))
-            joint_pos = o + rot @ np.array([fl, 0, 0])
-            link = _Link(joint_pos, rot, plink)
-            link.boxes.append(_Box(np.array(HINGE_SERVO_SIZE) / 2,
-                                   joint_pos + rot @ np.array([sl / 2, 0, 0]), rot,
-                                   HINGE_SERVO_MASS, _COLOURS[HINGE]))
-            links.append(link)
-            link_of[m.index] = len(links) - 1
-            joint_links.append(len(links) - 1)
-    return links, joint_links
-
-
-def _local(link: _Link, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return link.frame_rot.T @ (pos - link.frame_pos), link.frame_rot.T @ rot
-
-
 class World:
     """A plane and one robot in an own PyBullet client. Not thread-safe; one per worker."""
 
@@ -250,18 +142,20 @@ class World:
         self.set_joint_targets(np.zeros(len(self.joint_indices)))
         self.steps = 0
 
-    def _shape(self, link: _Link) -> tuple[int, int, np.ndarray, float]:
+    def _shape(self, index: int) -> tuple[int, int, np.ndarray, float]:
         c = self._client
+        link = self._links[index]
         mass = sum(b.mass for b in link.boxes)
         com_body = sum(b.mass * b.pos for b in link.boxes) / mass
-        com, _ = _local(link, com_body, np.eye(3))
+        com, _ = local_frame(link, com_body, np.eye(3))
         halves, positions, orns, colours = [], [], [], []
         for b in link.boxes:
-            p, r = _local(link, b.pos, b.rot)
+            p, r = local_frame(link, b.pos, b.rot)
             halves.append([float(v) for v in b.half])
             positions.append([float(v) for v in p])
-            orns.append(_quat(r))
+            orns.append(quaternion(r))
             colours.append(b.colour)
+            self._box_frames.append((b, index, p, r))
         col = pb.createCollisionShapeArray([pb.GEOM_BOX] * len(halves), halfExtents=halves,
                                            collisionFramePositions=positions,
                                            collisionFrameOrientations=orns, physicsClientId=c)
@@ -275,7 +169,9 @@ class World:
 
     def _create_robot(self) -> int:
         c = self._client
-        shapes = [self._shape(link) for link in self._links]
+        # (box, link index, position and rotation in its link's frame) of every box.
+        self._box_frames: list[tuple[Box, int, np.ndarray, np.ndarray]] = []
+        shapes = [self._shape(i) for i in range(len(self._links))]
         lowest = min(b.pos[2] - float(np.abs(b.rot[2]) @ b.half)
                      for link in self._links for b in link.boxes)
         base_col, base_vis, base_com, base_mass = shapes[0]
@@ -284,12 +180,12 @@ class World:
         for i, link in enumerate(self._links[1:], start=1):
             col, vis, com, mass = shapes[i]
             parent = self._links[link.parent]
-            pos, rot = _local(parent, link.frame_pos, link.frame_rot)
+            pos, rot = local_frame(parent, link.frame_pos, link.frame_rot)
             masses.append(mass)
             cols.append(col)
             viss.append(vis)
             positions.append([float(v) for v in pos])
-            orns.append(_quat(rot))
+            orns.append(quaternion(rot))
             inertial.append([float(v) for v in com])
             parents.append(link.parent)
         n = len(masses)
@@ -373,6 +269,32 @@ class World:
         cy = pos[1] - (2 * (x * y + z * w) * b[0] + (1 - 2 * (x * x + z * z)) * b[1]
                        + 2 * (y * z - x * w) * b[2])
         return cx, cy, yaw_from_quaternion(x, y, z, w)
+
+    def link_frames(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World position and rotation matrix of every link frame (tol_controller.geometry's
+        links: the core's group first, then one per hinge, in joint order)."""
+        c = self._client
+        pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=c)
+        rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        # The base's inertial frame is its centre of mass, with the link frame's orientation.
+        frames = [(np.asarray(pos) - rot @ self._base_com, rot)]
+        if len(self._links) > 1:
+            states = pb.getLinkStates(self.robot, list(range(len(self._links) - 1)),
+                                      computeForwardKinematics=1, physicsClientId=c)
+            for st in states:
+                frames.append((np.asarray(st[4]),
+                               np.array(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3)))
+        return frames
+
+    def boxes(self) -> list[tuple[Box, np.ndarray, np.ndarray]]:
+        """Every module box at its current pose: (box, world position of its centre, world
+        rotation matrix), in the order of tol_controller.geometry's links and boxes."""
+        frames = self.link_frames()
+        out = []
+        for box, link, p, r in self._box_frames:
+            fp, fr = frames[link]
+            out.append((box, fp + fr @ p, fr @ r))
+        return out
 
     def joint_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (rad), velocities (rad/s) and applied efforts (N m) in joint order."""
