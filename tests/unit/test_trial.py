@@ -230,3 +230,33 @@ def test_start_heading_sets_the_initial_theta_toward_each_target(heading, thetas
             assert math.degrees(theta) == pytest.approx(expected, abs=1e-6)
     finally:
         runner.close()
+
+
+# -- observers (replays, videos) ----------------------------------------------------------
+
+
+def test_an_observer_sees_every_tick_and_period_and_does_not_change_the_trial(runner):
+    brain = random_brain(SPIDER, 5)
+    plain = runner.run(SPIDER, brain, TARGET, duration=3.0)
+    seen = []
+
+    def observer(world, command):
+        seen.append((world.steps, None if command is None else np.array(command)))
+
+    watched = runner.run(SPIDER, brain, TARGET, duration=3.0, observer=observer,
+                         observe_period=0.05)
+    np.testing.assert_array_equal(watched.path, plain.path)
+    # 240 Hz: control ticks every 30 steps carry a command; the 12-step observation points
+    # in between and the end do not.
+    steps = [s for s, _ in seen]
+    ticks = [s for s, c in seen if c is not None]
+    assert ticks == list(range(0, 720, 30))
+    assert sorted(set(steps)) == sorted(set(range(0, 720, 30)) | set(range(0, 721, 12)))
+    assert steps[-1] == 720 and seen[-1][1] is None and steps == sorted(steps)
+    assert all(len(c) == len(SPIDER.joint_names) for _, c in seen if c is not None)
+
+
+def test_an_observe_period_that_is_not_whole_steps_is_refused(runner):
+    with pytest.raises(ValueError, match="observe period"):
+        runner.run(SPIDER, random_brain(SPIDER, 5), TARGET, duration=1.0,
+                   observer=lambda w, c: None, observe_period=0.001)

@@ -19,12 +19,16 @@ import pybullet as pb
 from tol_controller.body import Body
 from tol_controller.checks import require_int, require_number
 from tol_controller.controller import JOINT_LIMIT
-from tol_controller.geometry import Box, layout, local_frame, quaternion
+from tol_controller.geometry import (
+    SERVO_MAX_EFFORT,
+    SERVO_MAX_VELOCITY,
+    Box,
+    layout,
+    local_frame,
+    quaternion,
+)
 from tol_controller.steering import yaw_from_quaternion
 
-# Servo: max effort (N m) and speed (rad/s) of the active hinge.
-SERVO_MAX_EFFORT = 0.1766
-SERVO_MAX_VELOCITY = 5.236
 # Servo stiffness (1/s): commanded joint velocity per radian of position error.
 SERVO_GAIN = 0.9 / 0.125
 # The robot's spawn heading (deg, counter-clockwise from world +x): the authors' robot faced
