@@ -320,6 +320,17 @@ def test_one_pybullet_link_per_hinge(worlds, robot):
     assert q.shape == v.shape == e.shape == (n,)
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_link_frames_are_geometrys_links_in_full_precision(worlds, robot):
+    links, _ = layout(BODIES[robot])
+    frames = worlds(BODIES[robot]).link_frames()
+    p0, r0 = frames[0]
+    for link, (p, r) in zip(links, frames, strict=True):
+        # Relative to the core's frame (the robot spawns turned and lifted), at zero angles.
+        np.testing.assert_allclose(r0.T @ (p - p0), link.frame_pos, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(r0.T @ r, link.frame_rot, rtol=0, atol=1e-15)
+
+
 def test_render_returns_an_rgb_image(worlds):
     image = worlds(visuals=True).render(width=64, height=48)
     assert image.shape == (48, 64, 3)

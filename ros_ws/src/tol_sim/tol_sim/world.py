@@ -286,8 +286,12 @@ class World:
             states = pb.getLinkStates(self.robot, list(range(len(self._links) - 1)),
                                       computeForwardKinematics=1, physicsClientId=c)
             for st in states:
-                frames.append((np.asarray(st[4]),
-                               np.array(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3)))
+                # The link frame from its inertial frame ([0:2]) and the offset ([2:4]), not
+                # st[4:6]: PyBullet returns those in single precision (0.0665 m comes back as
+                # 0.06650000065565109), the inertial frames in full double precision.
+                rot = (np.array(pb.getMatrixFromQuaternion(st[1])).reshape(3, 3)
+                       @ np.array(pb.getMatrixFromQuaternion(st[3])).reshape(3, 3).T)
+                frames.append((np.asarray(st[0]) - rot @ np.asarray(st[2]), rot))
         return frames
 
     def boxes(self) -> list[tuple[Box, np.ndarray, np.ndarray]]:
