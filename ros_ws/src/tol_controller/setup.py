@@ -25,6 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'controller_node = tol_controller.controller_node:main',
+            'urdf = tol_controller.urdf:main',
         ],
     },
 )
