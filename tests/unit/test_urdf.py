@@ -257,27 +257,7 @@ def check_frames(world: World, loaded: Loaded, joint_names) -> None:
         np.testing.assert_allclose(gr, wr, rtol=0, atol=1e-9)
 
 
-def _depth_first(body) -> bool:
-    """Whether PyBullet's createMultiBody, which numbers links depth-first from the base, keeps
-    geometry's breadth-first link order (the body's joint order) for this body."""
-    links, _ = layout(body)
-    order, stack = [], [0]
-    while stack:
-        i = stack.pop()
-        order.append(i)
-        stack += [k for k in range(len(links) - 1, 0, -1) if links[k].parent == i]
-    return order == list(range(len(links)))
-
-
-# World drives PyBullet link i - 1 as geometry's link i, which holds only when the depth-first
-# numbering is the breadth-first one: not for a body whose hinges branch (the lizard).
-WORLD_ORDER = pytest.mark.xfail(strict=True, reason="World.joint_indices and link_frames take "
-                                "PyBullet's depth-first link order for the body's joint order")
-COMPARED = [n if _depth_first(BODIES[n]) else pytest.param(n, marks=WORLD_ORDER)
-            for n in NAMES]
-
-
-@pytest.mark.parametrize("name", COMPARED)
+@pytest.mark.parametrize("name", NAMES)
 def test_pybullet_loads_the_urdf_as_the_worlds_robot(pair, name):
     body = BODIES[name]
     world, loaded = pair(body)

@@ -320,10 +320,60 @@ def test_one_pybullet_link_per_hinge(worlds, robot):
     assert q.shape == v.shape == e.shape == (n,)
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
-def test_link_frames_are_geometrys_links_in_full_precision(worlds, robot):
-    links, _ = layout(BODIES[robot])
-    frames = worlds(BODIES[robot]).link_frames()
+# The lizard's hinges branch (a hinge on the hinge on each side): PyBullet numbers its links
+# depth-first from the core, not in the body's breadth-first joint order.
+LIZARD = load_body(robots_dir() / "lizard.json")
+
+
+def _ry(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _in_subtree(links, k: int, root: int) -> bool:
+    while k >= 0:
+        if k == root:
+            return True
+        k = links[k].parent
+    return False
+
+
+@pytest.mark.parametrize("body", [*BODIES.values(), LIZARD], ids=[*ROBOTS, "lizard"])
+def test_each_joint_index_turns_the_bodys_joint(worlds, body):
+    # Joint i's PyBullet index holds joint i's link (its mass) and turns it, and only what it
+    # carries.
+    links, joint_links = layout(body)
+    world = worlds(body)
+    c = world._client
+    tol = {"rtol": 0, "atol": 1e-12}
+
+    def frames():
+        f = world.link_frames()
+        p0, r0 = f[0]
+        return [(r0.T @ (p - p0), r0.T @ r) for p, r in f]
+
+    rest = frames()
+    masses = [pb.getDynamicsInfo(world.robot, j, physicsClientId=c)[0]
+              for j in world.joint_indices]
+    np.testing.assert_allclose(masses, [sum(b.mass for b in links[li].boxes)
+                                        for li in joint_links], rtol=1e-12)
+    for j, li in zip(world.joint_indices, joint_links):
+        pb.resetJointState(world.robot, j, 0.5, physicsClientId=c)
+        moved = frames()
+        pb.resetJointState(world.robot, j, 0.0, physicsClientId=c)
+        # The joint's link turns 0.5 rad about its own y axis; links off its subtree stay.
+        np.testing.assert_allclose(moved[li][0], rest[li][0], **tol)
+        np.testing.assert_allclose(moved[li][1], rest[li][1] @ _ry(0.5), **tol)
+        for k in range(len(links)):
+            if not _in_subtree(links, k, li):
+                np.testing.assert_allclose(moved[k][0], rest[k][0], **tol)
+                np.testing.assert_allclose(moved[k][1], rest[k][1], **tol)
+
+
+@pytest.mark.parametrize("body", [*BODIES.values(), LIZARD], ids=[*ROBOTS, "lizard"])
+def test_link_frames_are_geometrys_links_in_full_precision(worlds, body):
+    links, _ = layout(body)
+    frames = worlds(body).link_frames()
     p0, r0 = frames[0]
     for link, (p, r) in zip(links, frames, strict=True):
         # Relative to the core's frame (the robot spawns turned and lifted), at zero angles.

@@ -23,6 +23,7 @@ from tol_controller.geometry import (
     SERVO_MAX_EFFORT,
     SERVO_MAX_VELOCITY,
     Box,
+    Link,
     layout,
     local_frame,
     quaternion,
@@ -93,6 +94,28 @@ class PhysicsSettings:
         return int(round(n))
 
 
+def bullet_indices(links: list[Link]) -> list[int]:
+    """PyBullet's index of each link of tol_controller.geometry's (-1 for the base).
+
+    createMultiBody does not keep the order of the links it is given: it numbers them
+    depth-first from the base, each link's children in the order given (Bullet's URDF2Bullet),
+    so a body whose hinges branch (the lizard: a hinge on a hinge on each side) has its
+    PyBullet links in another order than geometry's breadth-first one (the body's joint
+    order)."""
+    children: list[list[int]] = [[] for _ in links]
+    for i, link in enumerate(links[1:], start=1):
+        children[link.parent].append(i)
+    index = [-1] * len(links)
+    stack = children[0][::-1]
+    n = 0
+    while stack:        # pre-order, without recursion (a chain is up to 127 deep)
+        i = stack.pop()
+        index[i] = n
+        n += 1
+        stack.extend(children[i][::-1])
+    return index
+
+
 class World:
     """A plane and one robot in an own PyBullet client. Not thread-safe; one per worker."""
 
@@ -111,6 +134,7 @@ class World:
         World)."""
         self.body = body
         self._links, self._joint_links = layout(body)
+        self._bullet = bullet_indices(self._links)
         self.reset()
 
     # -- construction -------------------------------------------------------------------
@@ -128,7 +152,9 @@ class World:
         self.ground = pb.createMultiBody(0, plane, physicsClientId=c)
         pb.changeDynamics(self.ground, -1, lateralFriction=s.friction, physicsClientId=c)
         self.robot = self._create_robot()
-        self.joint_indices = [li - 1 for li in self._joint_links]  # pybullet link index
+        self._check_bullet_order()
+        # PyBullet link (= joint) index of each joint, in the body's joint order.
+        self.joint_indices = [self._bullet[li] for li in self._joint_links]
         for j in self.joint_indices:
             # Disable the default velocity motor; we drive every joint by position control.
             pb.setJointMotorControl2(self.robot, j, pb.VELOCITY_CONTROL, force=0,
@@ -210,6 +236,16 @@ class World:
             # A hinge turns about its module's y axis.
             linkJointAxis=[[0.0, 1.0, 0.0]] * n, physicsClientId=c)
 
+    def _check_bullet_order(self) -> None:
+        """Refuse a PyBullet that numbers the links otherwise than bullet_indices expects (each
+        link's parent as built), rather than drive the wrong joints."""
+        for i, link in enumerate(self._links[1:], start=1):
+            parent = pb.getJointInfo(self.robot, self._bullet[i], physicsClientId=self._client)[16]
+            if parent != self._bullet[link.parent]:
+                raise RuntimeError(f"PyBullet numbered the robot's links in an unexpected order "
+                                   f"(link {i}: parent {parent}, expected "
+                                   f"{self._bullet[link.parent]})")
+
     # -- stepping and state -------------------------------------------------------------
     def set_joint_targets(self, positions: np.ndarray) -> None:
         """Commands (rad) for the servos, clamped to the joint limits; the servos move toward
@@ -283,7 +319,7 @@ class World:
         # The base's inertial frame is its centre of mass, with the link frame's orientation.
         frames = [(np.asarray(pos) - rot @ self._base_com, rot)]
         if len(self._links) > 1:
-            states = pb.getLinkStates(self.robot, list(range(len(self._links) - 1)),
+            states = pb.getLinkStates(self.robot, self._bullet[1:],
                                       computeForwardKinematics=1, physicsClientId=c)
             for st in states:
                 # The link frame from its inertial frame ([0:2]) and the offset ([2:4]), not
