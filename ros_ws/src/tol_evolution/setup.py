@@ -30,6 +30,7 @@ setup(
             'evolution_node = tol_evolution.ros.evolution_node:node_main',
             'campaign = tol_evolution.cli.campaign:main',
             'main_job = tol_evolution.cli.main_job:main',
+            'replay = tol_evolution.cli.replay:main',
             # Moved to tol_analysis; kept so `ros2 run tol_evolution analyze` still works.
             'analyze = tol_evolution.cli.executables:analyze',
         ],

@@ -7,7 +7,9 @@
 Subscribes ``odom`` (nav_msgs/Odometry) -- or ``pose`` (geometry_msgs/PoseStamped, e.g. a
 motion-capture system) with ``pose_source:=pose`` -- and ``target``
 (geometry_msgs/PointStamped, overrides the ``target`` parameter); publishes ``joint_commands``
-(sensor_msgs/JointState, names + positions in radians).
+(sensor_msgs/JointState, names + positions in radians) and, for RViz and Foxglove,
+``target_marker`` (visualization_msgs/Marker in frame ``odom``, transient local, on every change
+of target).
 
 ``trigger:=timer`` (default) issues a command every 1/control_rate seconds of the node's clock;
 ``trigger:=pose`` issues one per control tick of the incoming pose stamps, which is what a
@@ -24,15 +26,18 @@ tol_controller.controller; this file is wiring.
 
 from __future__ import annotations
 
+import math
+
 import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker
 
 from tol_controller.body import (
     DEFAULT_ROBOT,
@@ -50,6 +55,7 @@ from tol_controller.controller import (
     stamp_problem,
 )
 from tol_controller.lockstep import LockstepTicks, Tick
+from tol_controller.markers import target_marker
 from tol_controller.messages import stamp, stamp_seconds
 from tol_controller.steering import yaw_from_quaternion
 
@@ -110,6 +116,10 @@ class ControllerNode(Node):
         else:
             self.create_subscription(PoseStamped, "pose", self.on_pose, reliable)
         self.create_subscription(PointStamped, "target", self.on_target, reliable)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_target = self.create_publisher(Marker, "target_marker", latched)
+        self._show_target()
         if self.trigger == "timer":
             self.create_timer(settings.dt, self.on_timer)
             if self.stamps == "auto":
@@ -124,8 +134,15 @@ class ControllerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def on_target(self, msg: PointStamped) -> None:
+        changed = (msg.point.x, msg.point.y) != self.target
         self.target = (msg.point.x, msg.point.y)
         self.target_time = self._now()
+        if changed:
+            self._show_target()
+
+    def _show_target(self) -> None:
+        if all(math.isfinite(v) for v in self.target):
+            self.pub_target.publish(target_marker(self.target, self.get_clock().now().to_msg()))
 
     def on_odom(self, msg: Odometry) -> None:
         self._take_pose(msg.header.stamp, msg.pose.pose)

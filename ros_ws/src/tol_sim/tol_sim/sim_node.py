@@ -5,7 +5,9 @@
     ros2 run tol_sim sim_node --ros-args -r __ns:=/worker1 -p live:=false   # a trial worker
 
 Publishes ``joint_states`` (sensor_msgs/JointState), ``odom`` (nav_msgs/Odometry, core pose in
-frame ``odom``, child ``base_link``) and ``/clock``; subscribes ``joint_commands``
+frame ``odom``, child ``base_link``), ``/clock``, and for viewers ``robot_markers``
+(visualization_msgs/MarkerArray: a box per module), ``path`` (nav_msgs/Path: the core so far)
+and ``robot_description`` (the URDF, transient local); subscribes ``joint_commands``
 (sensor_msgs/JointState, names + positions in radians). Service ``run_trials``
 (tol_msgs/srv/RunTrials) runs a batch of fast in-process trials with the tol_controller
 controller and returns each path sampled every 0.2 s. ``worker_status`` (tol_msgs/WorkerStatus,
@@ -28,22 +30,28 @@ import time
 import numpy as np
 import rclpy
 from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as NavPath
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from tol_msgs.msg import PathSample, TrialResult, WorkerStatus
 from tol_msgs.srv import RunTrials
+from visualization_msgs.msg import MarkerArray
 
 from tol_controller.body import DEFAULT_ROBOT, Body, BodyError, load_body, resolve_robot_file
 from tol_controller.brain import Brain, BrainError
 from tol_controller.checks import require_int, require_number
 from tol_controller.controller import ControllerSettings
+from tol_controller.markers import PathTrace, robot_markers
 from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
+from tol_controller.urdf import to_urdf
 from tol_sim.outcome import MAX_DURATION, SAMPLE_PERIOD, path_samples, result_fields
+from tol_sim.state import clock_msg, joint_state_msg, odom_msg
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
 
@@ -80,6 +88,11 @@ class SimNode(Node):
         self.live = bool(p("live", True).value)
         publish_rate = require_number("publish_rate", p("publish_rate", 40.0).value, 0,
                                       strict=True)
+        # Viewers' topics: at most publish_rate (markers) and 5 Hz (path) of wall-clock time,
+        # however fast the simulation runs; the path keeps a pose every 0.2 s of sim time.
+        self.markers = bool(p("markers", True).value)
+        self.path_length = require_int("path_length", p("path_length", 2000).value, 1)
+        self._marker_period = 1.0 / publish_rate
         # What one run_trials request may ask for (refused up front, with the limit named).
         self.limits = {
             "max_duration": require_number(
@@ -140,6 +153,18 @@ class SimNode(Node):
         self.pub_odom = self.create_publisher(Odometry, "odom", qos)
         self.pub_clock = self.create_publisher(Clock, "/clock", qos)
         self.create_subscription(JointState, "joint_commands", self.on_command, qos)
+        if self.markers:
+            latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+            self.pub_markers = self.create_publisher(MarkerArray, "robot_markers", latest)
+            self.pub_path = self.create_publisher(NavPath, "path", latest)
+            self.trace = PathTrace(limit=self.path_length)
+            self._shown = {"markers": -math.inf, "path": -math.inf}
+            self._last_sample = -1
+            self._steps_per_sample = self.physics.steps_per(SAMPLE_PERIOD, "the sample period")
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_description = self.create_publisher(String, "robot_description", latched)
+        self.pub_description.publish(String(data=to_urdf(self.body)))
         self.get_logger().info(
             f"robot {self.body.name!r} ({path}): {len(self.body.modules)} modules, joints "
             f"{', '.join(self.names) or 'none'}; physics {self.physics.physics_rate:g} Hz, "
@@ -177,28 +202,26 @@ class SimNode(Node):
     def _publish_state(self) -> None:
         w = self.world
         t = stamp(w.time)
-        self.pub_clock.publish(Clock(clock=t))
-        q, v, e = w.joint_states()
-        js = JointState(name=self.names, position=q.tolist(), velocity=v.tolist(),
-                        effort=e.tolist())
-        js.header.stamp = t
-        self.pub_joints.publish(js)
-        x, y, _ = w.pose2d()
-        pos, orn = w.core_pose()
-        lin_b, ang_b = w.core_twist()
-        od = Odometry()
-        od.header.stamp = t
-        od.header.frame_id = "odom"
-        od.child_frame_id = "base_link"
-        od.pose.pose.position.x, od.pose.pose.position.y = float(x), float(y)
-        od.pose.pose.position.z = float(pos[2])
-        (od.pose.pose.orientation.x, od.pose.pose.orientation.y, od.pose.pose.orientation.z,
-         od.pose.pose.orientation.w) = (float(c) for c in orn)
-        (od.twist.twist.linear.x, od.twist.twist.linear.y,
-         od.twist.twist.linear.z) = (float(c) for c in lin_b)
-        (od.twist.twist.angular.x, od.twist.twist.angular.y,
-         od.twist.twist.angular.z) = (float(c) for c in ang_b)
+        self.pub_clock.publish(clock_msg(t))
+        self.pub_joints.publish(joint_state_msg(w, t))
+        od = odom_msg(w, t)
         self.pub_odom.publish(od)
+        if self.markers:
+            p = od.pose.pose.position
+            self._publish_view(t, p.x, p.y, p.z)
+
+    def _publish_view(self, t, x: float, y: float, z: float) -> None:
+        """robot_markers and path, throttled in wall-clock time (see __init__)."""
+        w, now = self.world, time.monotonic()
+        if w.steps % self._steps_per_sample == 0 and self._last_sample != w.steps:
+            self._last_sample = w.steps
+            self.trace.add(t, x, y, w.pose2d()[2], z)
+        if now - self._shown["markers"] >= self._marker_period:
+            self._shown["markers"] = now
+            self.pub_markers.publish(robot_markers(w.boxes(), t))
+        if now - self._shown["path"] >= 0.2 and len(self.trace):
+            self._shown["path"] = now
+            self.pub_path.publish(self.trace.msg)
 
     def _wait_for_command(self, tick_time: float) -> bool:
         """Lockstep: block until the command stamped with this tick arrives; republish the
@@ -236,6 +259,9 @@ class SimNode(Node):
                                             f"robot to its start pose")
                     w.reset()
                     wall0, sim0 = time.monotonic(), w.time
+                    if self.markers:
+                        self.trace.clear()
+                        self._last_sample = -1
                 if self.real_time_factor > 0:
                     ahead = (w.time - sim0) / self.real_time_factor - (time.monotonic() - wall0)
                     if ahead > 0:

@@ -20,6 +20,7 @@ import json
 import re
 import struct
 import time
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,13 @@ QOS_YAML = (
     "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
     "  avoid_ros_namespace_conventions: false"
 )
+
+
+def qos_yaml(latched: bool = False) -> str:
+    """Offered QoS of a recorded topic: QOS_YAML, transient local (durability 1) if latched."""
+    return QOS_YAML.replace("durability: 2", "durability: 1") if latched else QOS_YAML
+
+
 _PRIMITIVES = {
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
     "uint32", "int64", "uint64", "string", "wstring",
@@ -158,20 +166,24 @@ def encode_with_path(encode: Any, message: dict[str, Any]) -> bytes:
             + empty[start:])
 
 
-class BagWriter:
-    """Writes one MCAP file of a run's bag. ``close`` finishes it and rewrites
-    metadata.yaml for every file in the bag directory."""
+class McapFile:
+    """One rosbag2-style MCAP file: ``topics`` maps each topic to its type (pkg/msg/Type);
+    ``latched`` topics are offered transient local (a late subscriber of ``ros2 bag play``
+    still gets them, as robot_description needs). ``close`` finishes the file with its
+    rosbag2 metadata record, so Foxglove, ``ros2 bag info FILE`` and rosbags read it alone."""
 
-    def __init__(self, bag_dir: str | Path, index: int = 0) -> None:
-        self.dir = Path(bag_dir)
-        self.dir.mkdir(parents=True, exist_ok=True)
-        self.path = self.dir / f"bag_{index}.mcap"
+    def __init__(self, path: str | Path, topics: Mapping[str, str],
+                 latched: Iterable[str] = (), library: str = "tol_evolution recorder (mcap)"
+                 ) -> None:
+        self.path = Path(path)
+        self.topics = dict(topics)
+        self.latched = set(latched)
         if self.path.exists():
             raise BagError(f"{self.path} exists already: a bag file is never overwritten")
         self._file = open(self.path, "xb")  # noqa: SIM115 - closed in close()
         self._writer = McapWriter(self._file, chunk_size=CHUNK_SIZE,
                                   compression=CompressionType.ZSTD, enable_data_crcs=True)
-        self._writer.start(profile="ros2", library="tol_evolution recorder (mcap)")
+        self._writer.start(profile="ros2", library=library)
         self._topics: dict[str, _Topic] = {}
         self.start_ns: int | None = None
         self.end_ns = 0
@@ -180,12 +192,12 @@ class BagWriter:
     def _topic(self, topic: str) -> _Topic:
         t = self._topics.get(topic)
         if t is None:
-            type_name = TOPICS[topic]
+            type_name = self.topics[topic]
             text = message_definition(type_name)
             schema_id = self._writer.register_schema(type_name, "ros2msg", text.encode())
             channel_id = self._writer.register_channel(
                 topic, "cdr", schema_id,
-                metadata={"offered_qos_profiles": QOS_YAML,
+                metadata={"offered_qos_profiles": qos_yaml(topic in self.latched),
                           "topic_type_hash": type_hash(type_name)})
             encoders = serialize_dynamic(type_name, text)
             t = self._topics[topic] = _Topic(channel_id, encoders[type_name])
@@ -204,7 +216,7 @@ class BagWriter:
                 message.get("result", {}).get("path"), np.ndarray):
             data = encode_with_path(t.encode, message)
         else:
-            data = t.encode(message)
+            data = t.encode(plain_message(message))
         self._writer.add_message(t.channel_id, log_time=now, publish_time=now, data=data,
                                  sequence=t.count)
         t.count += 1
@@ -218,11 +230,45 @@ class BagWriter:
         info = _file_info(self.path.name, self.start_ns or 0, self.end_ns,
                           {topic: t.count for topic, t in self._topics.items()})
         self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
-            _bag_info([info]), sort_keys=False)})
+            _bag_info([info], self.topics, self.latched), sort_keys=False)})
         self._writer.finish()
         self._file.flush()
         self._file.close()
         self.closed = True
+
+    def __enter__(self) -> McapFile:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def plain_message(message: Any) -> Any:
+    """An rclpy message as the nested dicts and lists mcap_ros2's encoder takes (rclpy holds
+    fixed-size arrays, e.g. a covariance, as numpy arrays, which that encoder refuses)."""
+    if hasattr(message, "get_fields_and_field_types"):
+        return {name: plain_message(getattr(message, name))
+                for name in message.get_fields_and_field_types()}
+    if isinstance(message, np.ndarray):
+        return message.tolist()
+    if isinstance(message, list):
+        return [plain_message(v) for v in message]
+    return message
+
+
+class BagWriter(McapFile):
+    """Writes one MCAP file of a run's bag (the run topics, TOPICS). ``close`` finishes it
+    and rewrites metadata.yaml for every file in the bag directory."""
+
+    def __init__(self, bag_dir: str | Path, index: int = 0) -> None:
+        self.dir = Path(bag_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        super().__init__(self.dir / f"bag_{index}.mcap", TOPICS)
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        super().close()
         write_metadata(self.dir)
 
 
@@ -230,7 +276,8 @@ def _file_info(name: str, start: int, end: int, counts: dict[str, int]) -> dict[
     return {"path": name, "start": start, "end": end, "counts": counts}
 
 
-def _bag_info(files: list[dict[str, Any]]) -> dict[str, Any]:
+def _bag_info(files: list[dict[str, Any]], topics: Mapping[str, str] = TOPICS,
+              latched: Iterable[str] = ()) -> dict[str, Any]:
     counts: dict[str, int] = {}
     for f in files:
         for topic, n in f["counts"].items():
@@ -245,10 +292,10 @@ def _bag_info(files: list[dict[str, Any]]) -> dict[str, Any]:
         "starting_time": {"nanoseconds_since_epoch": start},
         "message_count": sum(counts.values()),
         "topics_with_message_count": [
-            {"topic_metadata": {"name": topic, "type": TOPICS[topic],
+            {"topic_metadata": {"name": topic, "type": topics[topic],
                                 "serialization_format": "cdr",
-                                "offered_qos_profiles": QOS_YAML,
-                                "type_description_hash": type_hash(TOPICS[topic])},
+                                "offered_qos_profiles": qos_yaml(topic in latched),
+                                "type_description_hash": type_hash(topics[topic])},
              "message_count": n}
             for topic, n in counts.items()
         ],
