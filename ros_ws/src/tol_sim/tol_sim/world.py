@@ -343,10 +343,18 @@ class World:
                                                     physicsClientId=self._client)
         proj = pb.computeProjectionMatrixFOV(50, width / height, 0.01, 10,
                                              physicsClientId=self._client)
-        _, _, rgba, _, _ = pb.getCameraImage(width, height, view, proj,
-                                             renderer=pb.ER_TINY_RENDERER,
-                                             physicsClientId=self._client)
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        return self.camera_image(width, height, view, proj)[0]
+
+    def camera_image(self, width: int, height: int, view: list[float],
+                     proj: list[float]) -> tuple[np.ndarray, np.ndarray]:
+        """An offscreen image (TinyRenderer) through the given view and projection matrices
+        (PyBullet's column-major 4 x 4 lists): the (height, width, 3) uint8 RGB image and a
+        (height, width) bool mask of the robot's pixels. Build with visuals=True."""
+        _, _, rgba, _, seg = pb.getCameraImage(width, height, view, proj,
+                                               renderer=pb.ER_TINY_RENDERER,
+                                               physicsClientId=self._client)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        return rgb, np.asarray(seg).reshape(height, width) == self.robot
 
     def close(self) -> None:
         if self._client >= 0:
