@@ -21,3 +21,7 @@ python3-rosbags-pip:
   ubuntu:
     pip:
       packages: [rosbags]
+python3-imageio-ffmpeg-pip:
+  ubuntu:
+    pip:
+      packages: [imageio-ffmpeg]

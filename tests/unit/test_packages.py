@@ -17,7 +17,8 @@ SRC = ROOT / "ros_ws" / "src"
 PACKAGES = sorted(p.parent.name for p in SRC.glob("*/package.xml"))
 # Import name -> the rosdep key that provides it.
 KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "sklearn": "python3-sklearn",
-        "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
+        "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "PIL": "python3-pil",
+        "imageio": "python3-imageio",
         "pybullet": "python3-pybullet-pip", "mcap": "python3-mcap-pip",
         "mcap_ros2": "python3-mcap-ros2-support-pip"}
 

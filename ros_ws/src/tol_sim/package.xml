@@ -19,6 +19,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <!-- From PyPI: the key is defined in packaging/rosdep.yaml (README, "On a stock ROS 2"). -->
   <exec_depend>python3-pybullet-pip</exec_depend>
+  <!-- Videos of trials (tol_sim.video): pillow draws the overlays, imageio writes GIFs, and
+       MP4s through its ffmpeg plugin, imageio-ffmpeg, which is from PyPI (it brings its own
+       ffmpeg binary; the apt key is `ffmpeg`): packaging/rosdep.yaml defines its key. -->
+  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-imageio</exec_depend>
+  <exec_depend>python3-imageio-ffmpeg-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
