@@ -41,6 +41,7 @@ from tol_evolution.run.fitness import (
 from tol_evolution.run.scheduler import Backend, Finished
 from tol_sim.outcome import SAMPLE_PERIOD, TrialOutcome
 from tol_sim.trial import TrialRunner
+from tol_sim.video import VideoRecorder
 from tol_sim.world import PhysicsSettings, World
 
 ROBOTS = ("spider", "snake", "gecko", "lizard")
@@ -894,6 +895,54 @@ def scheduler_bench(args) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def video_bench(args) -> None:
+    """Wall time per video frame (render, overlays, encoding) and stored bytes per frame; the
+    filmed trial's path must equal the unfilmed one (with and without visual shapes)."""
+    fps, duration = 10.0, args.video_duration
+    print(f"{duration:g} s trials at {fps:g} fps, TinyRenderer; per frame (ms): capture = "
+          f"render + compress (trial with minus trial without the recorder) / frames")
+    print(f"{'robot':8} {'size':>8} {'frames':>6} | {'capture':>8} {'overlays':>8} "
+          f"{'gif':>8} {'mp4':>8} | {'kB/frame':>8} | same path")
+    out_dir = Path(args.video_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for name in args.robots:
+        path = resolve_robot_file(name)
+        body, brain = load_body(path), load_brain(brain_file_for(path))
+        target = target_point(TARGET_DIRECTIONS_RAD[1])
+        for size in ((480, 360), (320, 240)):
+            runner = TrialRunner(visuals=True)
+            start = time.perf_counter()
+            bare = runner.run(body, brain, target, duration)
+            plain = time.perf_counter() - start
+            rec = VideoRecorder(target, fps, size, title=f"{name}, target 120°")
+            start = time.perf_counter()
+            filmed = runner.run(body, brain, target, duration, observer=rec,
+                                observe_period=1 / fps)
+            with_rec = time.perf_counter() - start
+            runner.close()
+            n = len(rec)
+            start = time.perf_counter()
+            for i in range(n):
+                rec.compose(i)
+            overlays = time.perf_counter() - start
+            times = []
+            for suffix in (".gif", ".mp4"):
+                start = time.perf_counter()
+                rec.save(out_dir / f"{name}-{size[0]}x{size[1]}{suffix}")
+                times.append(time.perf_counter() - start - overlays)
+            # The filmed path equals the unfilmed one, with or without visual shapes.
+            headless = TrialRunner()
+            same = (np.array_equal(bare.path, filmed.path)
+                    and np.array_equal(headless.run(body, brain, target, duration).path,
+                                       filmed.path))
+            headless.close()
+            ms = [1000 * v / n for v in (with_rec - plain, overlays, *times)]
+            print(f"{name:8} {size[0]:4d}x{size[1]:<3d} {n:6d} | "
+                  f"{' '.join(f'{v:8.1f}' for v in ms)} | {rec.nbytes / n / 1000:8.1f} | "
+                  f"{same}")
+    print(f"gif, mp4: encoding alone (save minus the overlays); videos in {out_dir}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="Trial speed and physics-rate benchmarks")
     ap.add_argument("--robots", nargs="+", default=list(ROBOTS))
@@ -931,8 +980,14 @@ def main() -> None:
                     help="--scheduler: leave out the campaigns with answers decoded as RosWorkers")
     ap.add_argument("--top", type=int, default=15,
                     help="--scheduler: functions listed from the profile (0: no profile)")
+    ap.add_argument("--video", action="store_true",
+                    help="time per frame of trial videos (tol_sim.video) at two sizes")
+    ap.add_argument("--video-duration", type=float, default=10.0)
+    ap.add_argument("--video-dir", default="/tmp/tol-bench-videos")
     args = ap.parse_args()
-    if args.hosts:
+    if args.video:
+        video_bench(args)
+    elif args.hosts:
         hosts_bench(args)
     elif args.scheduler:
         scheduler_bench(args)
