@@ -252,3 +252,15 @@ def test_a_directory_without_a_run_is_refused(tmp_path, capsys):
         replay_cli.main([str(tmp_path), "--best", "--out", str(tmp_path / "x.mcap")])
     assert exc.value.code == 2
     assert "no run bag in" in capsys.readouterr().err
+
+
+def test_a_replay_films_the_trial_with_the_same_path(run, tmp_path):
+    import imageio.v3 as iio
+
+    trial = pick(run, best=True, target=0)
+    gif = tmp_path / "best.gif"
+    result = replay(trial, bag=tmp_path / "best.mcap", video=gif, fps=5.0, size=(160, 120))
+    assert result.identical
+    frames = iio.imread(gif, index=None)
+    assert frames.shape[:3] == (int(DURATION * 5) + 1, 120, 160)
+    assert not all((f == frames[0]).all() for f in frames[1:])
