@@ -49,6 +49,13 @@ def test_analyze_writes_every_figure_and_a_report_that_matches_the_records(runs,
         assert (tmp_path / "a" / f"{key}.png").stat().st_size > 1000, key
         assert (tmp_path / "a" / f"{key}.svg").exists(), key
         assert f"({key}.png)" in text, f"{key} is not in the report"
+    # A GIF of each method's best robot toward each target, embedded in the report.
+    videos = sorted(p.name for p in (tmp_path / "a" / "videos").glob("*.gif"))
+    assert videos == sorted(f"best-{m}-target{k}.gif" for m in ("evolution_only",
+                                                                "evolution_learning")
+                            for k in range(3))
+    assert all(f"(videos/{v})" in text for v in videos)
+    assert "every replayed path equals the recorded one" in text
     # The numbers behind fig:fitness are the recorded generation summaries.
     numbers = json.loads((tmp_path / "a" / "report.json").read_text())
     fig = next(f for f in numbers["figures"] if f["key"] == "fitness")

@@ -55,7 +55,7 @@ def groups(run_root):
 @pytest.fixture(scope="module")
 def figures(groups, tmp_path_factory) -> dict[str, Figure]:
     out = tmp_path_factory.mktemp("figures")
-    return {f.key: f for f in make_figures(groups, out)}
+    return {f.key: f for f in make_figures(groups, out, videos=False)}
 
 
 def by_generation(mode: str, run_root: Path) -> list:
@@ -242,3 +242,36 @@ def test_one_run_per_method_draws_lines_without_bands(groups, tmp_path):
     traits = figs["traits"].numbers["evolution_only"]
     assert traits["ci_over"] == ["robots"] * 3
     assert "robots" in figs["traits"].caption
+
+
+def test_the_best_robot_of_each_method_is_filmed_toward_each_target(groups, tmp_path):
+    import imageio.v3 as iio
+
+    from tol_analysis.report import figure_block
+    from tol_analysis.videos import FPS, SIZE, best_of, best_robot_videos
+
+    fig = best_robot_videos(groups, tmp_path)
+    assert [p.name for p in fig.files] == [f"best-{m}-target{k}.gif" for m in MODES
+                                           for k in range(3)]
+    for mode in MODES:
+        run, robot = best_of(groups[mode])
+        assert robot.fitness == max(x.fitness for r in groups[mode] for x in r.final_population())
+        n = fig.numbers[mode]
+        assert (n["seed"], n["robot"]) == (run.seed, robot.id)
+        # Each video replays the robot's recorded trial: same path, same fitness.
+        for k, entry in enumerate(n["trials"]):
+            assert entry["path_equals_recorded"] and entry["max_deviation"] == 0.0
+            assert entry["fitness"] == pytest.approx(
+                next(s for s in _trial_fitness(run, robot.id, k)))
+            frames = iio.imread(tmp_path / "videos" / entry["file"], index=None)
+            assert frames.shape[:3] == (int(CFG.trial.duration * FPS) + 1, SIZE[1], SIZE[0])
+    assert "SOME" not in fig.caption
+    block = "\n".join(figure_block(fig, tmp_path))
+    assert all(f"(videos/{p.name})" in block for p in fig.files)   # every GIF embedded
+
+
+def _trial_fitness(run, robot_id: int, target: int):
+    rec = read_run(run.path)
+    ind = next(i for i in rec.individuals if int(i.id) == robot_id)
+    return [float(t.fitness) for t in rec.trials if int(t.robot_id) == robot_id
+            and int(t.target_index) == target and tuple(t.weights) == tuple(ind.best_weights)]

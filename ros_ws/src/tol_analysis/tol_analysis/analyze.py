@@ -19,7 +19,8 @@ from pathlib import Path
 from tol_analysis.runs import AnalysisError, group_by_mode, load_runs
 
 
-def analyze(paths: list[str], out: Path | None = None, render_robots: bool = True) -> Path:
+def analyze(paths: list[str], out: Path | None = None, render_robots: bool = True,
+            videos: bool = True) -> Path:
     """Analyse the runs below ``paths`` into ``out`` (default: ``<first path>/analysis``);
     returns the report's path."""
     import matplotlib
@@ -33,7 +34,7 @@ def analyze(paths: list[str], out: Path | None = None, render_robots: bool = Tru
     groups = group_by_mode(runs)
     out = Path(out) if out is not None else Path(paths[0]) / "analysis"
     out.mkdir(parents=True, exist_ok=True)
-    figures = make_figures(groups, out, render_robots=render_robots)
+    figures = make_figures(groups, out, render_robots=render_robots, videos=videos)
     stats = research_questions(groups)
     return write_report(groups, figures, stats, out)
 
@@ -44,10 +45,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, default=None,
                     help="where the figures and report go (default: FIRST_PATH/analysis)")
     ap.add_argument("--no-robots", action="store_true",
-                    help="skip the rendered pictures of the best robots")
+                    help="skip the rendered pictures and videos of the best robots (no "
+                         "pybullet needed)")
+    ap.add_argument("--no-videos", action="store_true",
+                    help="skip the videos of the best robots (a few seconds per target)")
     args = ap.parse_args(argv)
     try:
-        report = analyze(args.paths, args.out, render_robots=not args.no_robots)
+        report = analyze(args.paths, args.out, render_robots=not args.no_robots,
+                         videos=not args.no_videos)
     except AnalysisError as exc:
         print(f"analyze: {exc}", file=sys.stderr)
         raise SystemExit(2) from None

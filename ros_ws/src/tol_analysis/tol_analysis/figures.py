@@ -304,11 +304,12 @@ def velocity_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure |
 # --- all -----------------------------------------------------------------------------------
 
 def make_figures(groups: dict[str, list[RunData]], out_dir: Path,
-                 render_robots: bool = True) -> list[Figure]:
+                 render_robots: bool = True, videos: bool = True) -> list[Figure]:
     """Every figure the runs have data for, in the paper's order. Left out: all per-generation
     figures when no run has two generations, learning_delta without Evolution + Learning runs,
-    best_robots when render_robots is False; runs without a generation are ignored. A
-    figure drawn with one method says so in its caption."""
+    best_robots and best_robot_videos when render_robots is False, the videos when videos is
+    False; runs without a generation are ignored. A figure drawn with one method says so in
+    its caption."""
     groups = ordered_groups(groups)
     out_dir = Path(out_dir)
     makers: list[Callable[[], Figure | None]] = [
@@ -323,4 +324,8 @@ def make_figures(groups: dict[str, list[RunData]], out_dir: Path,
     ]
     if render_robots:
         makers.append(lambda: best_robots_figure(groups, out_dir))
+        if videos:
+            from tol_analysis.videos import best_robot_videos
+
+            makers.append(lambda: best_robot_videos(groups, out_dir))
     return [f for f in (make() for make in makers) if f is not None]

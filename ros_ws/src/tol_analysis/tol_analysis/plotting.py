@@ -40,6 +40,7 @@ class Figure:
     caption: str
     files: list[Path]
     numbers: dict
+    gallery: bool = False        # the report shows every image (videos), not only the first
 
 
 # --- helpers -------------------------------------------------------------------------------

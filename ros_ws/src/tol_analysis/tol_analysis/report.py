@@ -216,10 +216,11 @@ def figure_block(fig: Any, out_dir: Path) -> list[str]:
     images = [f for f in files if f.lower().endswith(IMAGE_SUFFIXES)]
     shown = next((f for f in images if f.lower().endswith(".png")), images[0] if images else None)
     out = [f"### {_fig_label(fig)}: {fig.title}", ""]
-    if shown:
-        out += [f"![{_alt(fig.caption)}]({shown})", ""]
+    gallery = images if getattr(fig, "gallery", False) else [shown] if shown else []
+    if gallery:
+        out += [" ".join(f"![{_alt(Path(f).stem)}]({f})" for f in gallery), ""]
     out.append(" ".join(fig.caption.split()))
-    others = [f for f in files if f != shown]
+    others = [f for f in files if f not in gallery]
     if others:
         out.append("Also: " + ", ".join(f"[{f}]({f})" for f in others) + ".")
     if not files:
