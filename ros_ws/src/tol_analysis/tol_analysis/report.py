@@ -216,9 +216,13 @@ def figure_block(fig: Any, out_dir: Path) -> list[str]:
     images = [f for f in files if f.lower().endswith(IMAGE_SUFFIXES)]
     shown = next((f for f in images if f.lower().endswith(".png")), images[0] if images else None)
     out = [f"### {_fig_label(fig)}: {fig.title}", ""]
-    gallery = images if getattr(fig, "gallery", False) else [shown] if shown else []
-    if gallery:
+    if getattr(fig, "gallery", False):     # every image, each named by its file
+        gallery = images
         out += [" ".join(f"![{_alt(Path(f).stem)}]({f})" for f in gallery), ""]
+    else:
+        gallery = [shown] if shown else []
+        if shown:
+            out += [f"![{_alt(fig.caption)}]({shown})", ""]
     out.append(" ".join(fig.caption.split()))
     others = [f for f in files if f not in gallery]
     if others:
