@@ -18,7 +18,7 @@ PACKAGES = sorted(p.parent.name for p in SRC.glob("*/package.xml"))
 # Import name -> the rosdep key that provides it.
 KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "sklearn": "python3-sklearn",
         "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "PIL": "python3-pil",
-        "imageio": "python3-imageio",
+        "imageio": "python3-imageio", "smbus2": "python3-smbus2", "pigpio": "python3-pigpio",
         "pybullet": "python3-pybullet-pip", "mcap": "python3-mcap-pip",
         "mcap_ros2": "python3-mcap-ros2-support-pip"}
 
