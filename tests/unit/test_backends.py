@@ -207,7 +207,7 @@ def test_open_backend_follows_the_calibration(spider, tmp_path):
 def test_the_hardware_libraries_are_imported_only_by_the_backend_that_needs_them():
     import subprocess
 
-    code = ("import sys, tol_hardware.backends; "
+    code = ("import sys, tol_hardware.backends, tol_hardware.servo_driver_node; "
             "print(sorted({'smbus2', 'pigpio'} & set(sys.modules)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, check=True).stdout

@@ -19,6 +19,7 @@ NO_ROS_NO_PHYSICS = (
     "tol_controller.steering", "tol_controller.controller",
     "tol_sim.outcome",
     "tol_hardware.calibration", "tol_hardware.servo", "tol_hardware.backends",
+    "tol_hardware.calibrate",
     "tol_evolution.genome.genes", "tol_evolution.genome.cppn", "tol_evolution.genome.decode",
     "tol_evolution.optim.ea", "tol_evolution.optim.revde",
     "tol_evolution.run.config", "tol_evolution.run.fitness", "tol_evolution.run.descriptors",

@@ -21,6 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'servo_driver_node = tol_hardware.servo_driver_node:main',
+            'calibrate = tol_hardware.calibrate:main',
         ],
     },
 )

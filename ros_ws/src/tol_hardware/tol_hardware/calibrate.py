@@ -1,0 +1,277 @@
+"""Calibrate a physical robot's servos, one joint at a time, and write its calibration file.
+
+    ros2 run tol_hardware calibrate --robot spider --out spider.calibration.yaml
+    ros2 run tol_hardware calibrate --robot spider --backend dry     # rehearse, nothing sent
+    ros2 run tol_hardware calibrate --robot my_robot.json --from my_robot.calibration.yaml
+
+Starting from the generated default (or ``--from`` a file), for each joint in the robot's
+order it asks which channel the servo is on (a channel a later joint had is swapped with it),
+moves the servo to the joint's zero and lets you nudge the centre offset until the hinge is
+straight, moves it to +20 degrees and asks whether it went the right way (if not, the joint is
+inverted), then shows the limits (moving to each) and lets you narrow them. Only the joint
+being calibrated gets pulses; the others are relaxed. At the end it asks before writing the
+file. Answer ``q`` (or Ctrl-D) to quit without writing.
+
+Lift the robot first: the servos move. The prompts read and print through injected functions
+(``CalibrationSession(ask=..., say=...)``), so a session can be scripted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from tol_controller.body import DEFAULT_ROBOT, Body, BodyError, load_body, resolve_robot_file
+from tol_controller.controller import JOINT_LIMIT
+from tol_hardware.backends import BackendError, open_backend
+from tol_hardware.calibration import (
+    BACKENDS,
+    CHANNELS,
+    Calibration,
+    check_calibration,
+    default_calibration,
+    load_calibration,
+    save_calibration,
+)
+from tol_hardware.servo import pulse_us
+
+NUDGE_DEG = {"+": 1.0, "-": -1.0, "++": 5.0, "--": -5.0}
+TEST_ANGLE = math.radians(20.0)
+_DIRECTIONS = (("forward", "backward"), ("to the robot's left", "to the robot's right"),
+               ("up", "down"))
+
+
+class Quit(Exception):
+    """The user quit the session (q, Ctrl-D)."""
+
+
+def positive_motion(body: Body, joint_name: str) -> str:
+    """Where the part beyond a hinge moves for a positive joint angle, in the body frame.
+
+    A hinge turns about its module's y axis; a small positive turn moves the module's x axis
+    (pointing away from the core) toward the module's -z axis."""
+    joint = next(j for j in body.joints if j.name == joint_name)
+    d = -body.modules[joint.module].orientation[:, 2]
+    axis = int(np.argmax(np.abs(d)))
+    return _DIRECTIONS[axis][0 if d[axis] > 0 else 1]
+
+
+class CalibrationSession:
+    """One interactive calibration: ``run()`` returns the calibration, or None when the user
+    declined to keep it. ``ask(prompt) -> str`` reads an answer, ``say(text)`` prints;
+    ``pause(seconds)`` waits while a servo moves."""
+
+    def __init__(self, body: Body, calibration: Calibration, backend,
+                 ask: Callable[[str], str] = input, say: Callable[[str], None] = print,
+                 pause: Callable[[float], None] = time.sleep) -> None:
+        self.body = body
+        self.cal = calibration
+        self.backend = backend
+        self._ask = ask
+        self.say = say
+        self.pause = pause
+        self.done: set[str] = set()     # joints calibrated so far: their channels are wired
+
+    def ask(self, prompt: str) -> str:
+        try:
+            answer = self._ask(prompt).strip()
+        except EOFError:
+            raise Quit from None
+        if answer.lower() in ("q", "quit"):
+            raise Quit
+        return answer
+
+    def yes(self, prompt: str) -> bool:
+        while True:
+            answer = self.ask(f"{prompt} [Y/n] ").lower()
+            if answer in ("", "y", "yes"):
+                return True
+            if answer in ("n", "no"):
+                return False
+            self.say("  answer y or n (q quits)")
+
+    def move(self, name: str, angle: float) -> None:
+        """Send joint ``name`` to ``angle`` (rad) through its current calibration."""
+        joint = self.cal.joints[name]
+        pulse = pulse_us(angle, joint)
+        self.backend.set_pulse(joint.channel, pulse)
+        self.say(f"  -> {name} at {math.degrees(angle):+.1f} deg: {pulse:.0f} us on channel "
+                 f"{joint.channel}")
+
+    def run(self) -> Calibration | None:
+        names = self.body.joint_names
+        self.say(f"Calibrating robot {self.body.name!r}: {len(names)} joints "
+                 f"({', '.join(names)}), backend {self.backend.name}. The robot must be "
+                 f"lifted: its servos will move. q quits without writing.")
+        for k, name in enumerate(names):
+            self.backend.relax_all()
+            self.say(f"\n== {name} ({k + 1} of {len(names)}): a positive angle moves the part "
+                     f"beyond the hinge {positive_motion(self.body, name)} ==")
+            self.channel(name)
+            self.centre(name)
+            self.direction(name)
+            self.limits(name)
+            self.move(name, 0.0)
+            self.done.add(name)
+        self.backend.relax_all()
+        check_calibration(self.cal, self.body)
+        self.say("\nCalibration:")
+        for name, j in self.cal.joints.items():
+            self.say(f"  {name}: channel {j.channel}, {'inverted' if j.inverted else 'normal'}, "
+                     f"offset {math.degrees(j.offset):+.1f} deg, limits "
+                     f"[{math.degrees(j.min):.1f}, {math.degrees(j.max):.1f}] deg")
+        return self.cal
+
+    def channel(self, name: str) -> None:
+        count = CHANNELS[self.cal.backend]
+        what = "GPIO pin" if self.cal.backend == "pigpio" else "channel"
+        while True:
+            current = self.cal.joints[name].channel
+            answer = self.ask(f"{what} of {name} [{current}]: ")
+            if answer == "":
+                return
+            try:
+                channel = int(answer)
+            except ValueError:
+                channel = -1
+            if not 0 <= channel < count:
+                self.say(f"  a {what} is a whole number 0..{count - 1}")
+                continue
+            other = next((n for n, j in self.cal.joints.items()
+                          if j.channel == channel and n != name), None)
+            if other in self.done:
+                self.say(f"  {what} {channel} is {other}'s, calibrated already: pick another")
+                continue
+            if other is not None:
+                self.cal = self.cal.with_joint(other, channel=current)
+                self.say(f"  {what} {channel} was {other}'s: swapped ({other} now on {current})")
+            self.cal = self.cal.with_joint(name, channel=channel)
+            return
+
+    def _offset_ok(self, name: str, offset: float) -> bool:
+        trial = self.cal.with_joint(name, offset=offset)
+        try:
+            check_calibration(trial, self.body)
+        except ValueError as exc:
+            self.say(f"  not possible: {exc}")
+            return False
+        return True
+
+    def centre(self, name: str) -> None:
+        self.move(name, 0.0)
+        while True:
+            offset = self.cal.joints[name].offset
+            answer = self.ask(f"is the hinge straight? Enter: yes; + / - nudges 1 deg, ++ / -- "
+                              f"5 deg, a number sets the offset in deg "
+                              f"[{math.degrees(offset):+.1f}]: ")
+            if answer == "":
+                return
+            if answer in NUDGE_DEG:
+                new = offset + math.radians(NUDGE_DEG[answer])
+            else:
+                try:
+                    new = math.radians(float(answer))
+                except ValueError:
+                    self.say("  Enter, +, -, ++, -- or a number of degrees")
+                    continue
+                if not math.isfinite(new):
+                    self.say("  a finite number of degrees")
+                    continue
+            if self._offset_ok(name, new):
+                self.cal = self.cal.with_joint(name, offset=new)
+                self.move(name, 0.0)
+
+    def direction(self, name: str) -> None:
+        where = positive_motion(self.body, name)
+        while True:
+            self.move(name, TEST_ANGLE)
+            self.pause(0.5)
+            if self.yes(f"did the part beyond the hinge move {where}?"):
+                self.move(name, 0.0)
+                return
+            inverted = not self.cal.joints[name].inverted
+            self.cal = self.cal.with_joint(name, inverted=inverted)
+            self.say(f"  {name} is {'now inverted' if inverted else 'not inverted after all'};"
+                     f" moving again")
+
+    def limits(self, name: str) -> None:
+        while True:
+            j = self.cal.joints[name]
+            for angle in (j.min, j.max):
+                self.move(name, angle)
+                self.pause(0.8)
+            self.move(name, 0.0)
+            answer = self.ask(f"limits in deg, 'min max' (within +-{math.degrees(JOINT_LIMIT):g}"
+                              f"; Enter keeps [{math.degrees(j.min):.1f} "
+                              f"{math.degrees(j.max):.1f}]): ")
+            if answer == "":
+                return
+            try:
+                low, high = (math.radians(float(v)) for v in answer.replace(",", " ").split())
+            except ValueError:
+                self.say("  two numbers of degrees, e.g. -30 40")
+                continue
+            trial = self.cal.with_joint(name, min=low, max=high)
+            try:
+                check_calibration(trial, self.body)
+            except ValueError as exc:
+                self.say(f"  not possible: {exc}")
+                continue
+            self.cal = trial
+
+
+def main(argv: list[str] | None = None, ask: Callable[[str], str] = input,
+         say: Callable[[str], None] = print) -> int:
+    parser = argparse.ArgumentParser(
+        prog="calibrate", description="Calibrate a physical robot's servos one joint at a time "
+                                      "and write its calibration file.")
+    parser.add_argument("--robot", default=DEFAULT_ROBOT,
+                        help=f"example name or robot file (default {DEFAULT_ROBOT})")
+    parser.add_argument("--out", help="the calibration file to write (default "
+                                      "ROBOT.calibration.yaml)")
+    parser.add_argument("--backend", choices=BACKENDS,
+                        help="pca9685 (default), pigpio, or dry (nothing is sent)")
+    parser.add_argument("--from", dest="start", metavar="FILE",
+                        help="start from this calibration file instead of the default")
+    args = parser.parse_args(argv)
+    backend = None
+    try:
+        body = load_body(resolve_robot_file(args.robot))
+        if args.start:
+            cal = load_calibration(args.start, body, args.backend)
+        else:
+            cal = default_calibration(body, args.backend or "pca9685")
+        out = Path(args.out or f"{body.name}.calibration.yaml")
+        backend = open_backend(cal)
+        session = CalibrationSession(body, cal, backend, ask=ask, say=say)
+        try:
+            result = session.run()
+            keep = result is not None and session.yes(f"write {out}?")
+        except (Quit, KeyboardInterrupt):
+            say("\nquit: nothing written")
+            return 1
+        if not keep:
+            say("nothing written")
+            return 1
+        save_calibration(result, out)
+        say(f"wrote {out}")
+        return 0
+    except (BodyError, FileNotFoundError, ValueError) as exc:
+        say(f"calibrate: {exc}")
+        return 2
+    except BackendError as exc:
+        say(f"calibrate: {exc}")
+        return 1
+    finally:
+        if backend is not None:
+            backend.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

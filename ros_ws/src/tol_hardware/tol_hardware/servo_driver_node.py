@@ -1,0 +1,231 @@
+"""Servo driver node: moves a physical robot's servos to the angles on ``joint_commands``.
+
+    ros2 run tol_hardware servo_driver_node --ros-args -p robot:=spider -p backend:=dry
+    ros2 run tol_hardware servo_driver_node --ros-args -p robot:=/path/my_robot.json \\
+        -p calibration:=/path/my_robot.calibration.yaml      # PCA9685 on /dev/i2c-1
+
+Subscribes ``joint_commands`` (sensor_msgs/JointState: joint names as in the robot file,
+positions in radians; unknown names are warned about once, values that are not finite
+ignored). Publishes ``joint_states`` (the angles actually sent, after the limits and the rate
+limit, while the servos are powered) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray,
+1 Hz: backend, rate, state, counters). Services ``~/stop`` (relax every servo, ignore
+commands) and ``~/start`` (std_srvs/Trigger).
+
+Parameters: ``robot`` (example name or robot file), ``calibration`` (file; empty: the
+generated default, channels in joint order), ``backend`` (pca9685, pigpio or dry; overrides
+the file's), ``command_timeout`` (0.5 s without a command: neutral), ``relax_timeout`` (2 s
+later: relaxed; <= 0: hold neutral), ``rate`` (50 Hz servo updates), ``fake_bus`` (tests: a
+PCA9685 on a fake I2C bus whose register writes go to this file as JSON lines).
+
+The servos are relaxed on shutdown, Ctrl-C and SIGTERM. The watchdog runs on the steady clock,
+whatever clock the node's topics use. The logic lives in tol_hardware.servo; this file is
+wiring.
+"""
+
+from __future__ import annotations
+
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from tol_controller.body import DEFAULT_ROBOT, BodyError, load_body, resolve_robot_file
+from tol_controller.checks import require_choice, require_number
+from tol_hardware.backends import BackendError, open_backend
+from tol_hardware.calibration import (
+    BACKENDS,
+    DEFAULT_BACKEND,
+    default_calibration,
+    load_calibration,
+)
+from tol_hardware.servo import DriverState, ServoDriver
+
+_ANY = ParameterDescriptor(dynamic_typing=True)   # 1 and 1.0 alike; checked below
+_WARN_EVERY = 5.0                                  # s between repeated warnings of one kind
+
+
+class ServoDriverNode(Node):
+    def __init__(self) -> None:
+        super().__init__("servo_driver_node")
+        p = self.declare_parameter
+        robot = str(p("robot", DEFAULT_ROBOT).value)
+        calibration_file = str(p("calibration", "").value)
+        backend = str(p("backend", "").value)
+        command_timeout = require_number("command_timeout",
+                                         p("command_timeout", 0.5, _ANY).value, 0, strict=True)
+        relax_timeout = require_number("relax_timeout", p("relax_timeout", 2.0, _ANY).value)
+        self.rate = require_number("rate", p("rate", 50.0, _ANY).value, 0, strict=True,
+                                   maximum=1000.0)
+        fake_bus = str(p("fake_bus", "").value)
+        if backend:
+            require_choice("backend", backend, BACKENDS)
+
+        body_path = resolve_robot_file(robot)
+        body = load_body(body_path)
+        if calibration_file:
+            cal = load_calibration(calibration_file, body, backend or None)
+        else:
+            cal = default_calibration(body, backend or DEFAULT_BACKEND)
+        self.backend = open_backend(cal, fake_bus or None)
+        self.driver = ServoDriver(cal, self.backend, command_timeout, relax_timeout)
+        self.names = cal.names
+        self._warned_unknown: set[str] = set()
+        self._warned_clamp: set[str] = set()
+        self._last_warning: dict[str, float] = {}
+        self._state = self.driver.state
+        self.write_errors = 0
+        self._errors_at_last_report = 0
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(JointState, "joint_commands", self.on_command, reliable)
+        self.pub_states = self.create_publisher(JointState, "joint_states", reliable)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", reliable)
+        self.create_service(Trigger, "~/stop", self.on_stop)
+        self.create_service(Trigger, "~/start", self.on_start)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0 / self.rate, self.on_timer, clock=steady)
+        self.create_timer(1.0, self.on_diagnostics, clock=steady)
+        wiring = ", ".join(f"{n} -> {j.channel}" for n, j in cal.joints.items()) or "none"
+        self.get_logger().info(
+            f"robot {body.name!r} ({body_path}), calibration "
+            f"{calibration_file or 'generated default'}: {self.backend.describe()}; "
+            f"joints (channel) {wiring}; {self.rate:g} Hz, command_timeout "
+            f"{command_timeout:g} s, relax_timeout {relax_timeout:g} s")
+
+    def _warn_every(self, kind: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_warning.get(kind, -1e18) >= _WARN_EVERY:
+            self._last_warning[kind] = now
+            self.get_logger().warning(text)
+
+    def on_command(self, msg: JointState) -> None:
+        result = self.driver.command(msg.name, msg.position, time.monotonic())
+        if result.ignored:
+            self._warn_every("stopped", "stopped: joint_commands ignored (call ~/start)")
+            return
+        for name in result.unknown:
+            if name not in self._warned_unknown:
+                self._warned_unknown.add(name)
+                self.get_logger().warning(f"joint_commands: no joint {name!r} in the robot "
+                                          f"(joints: {', '.join(self.names)}); ignored")
+        if result.nonfinite:
+            self._warn_every("nonfinite", f"joint_commands: a value that is not a finite "
+                                          f"number for {', '.join(result.nonfinite)}; ignored")
+        for name in result.clamped:
+            if name not in self._warned_clamp:
+                self._warned_clamp.add(name)
+                j = self.driver.calibration.joints[name]
+                self.get_logger().warning(f"joint_commands: {name} beyond its limits "
+                                          f"[{j.min:.3f}, {j.max:.3f}] rad: clamped (counted "
+                                          f"on diagnostics from now on)")
+
+    def on_timer(self) -> None:
+        try:
+            frame = self.driver.update(time.monotonic())
+        except (OSError, BackendError) as exc:
+            self.write_errors += 1
+            self._warn_every("write", f"writing the servos failed: {exc}")
+            return
+        if self.driver.state is not self._state:
+            self._state = self.driver.state
+            if self._state in (DriverState.ACTIVE, DriverState.WAITING):
+                self.get_logger().info(f"servos: {self._state.value}")
+            else:
+                self.get_logger().warning(f"servos: {self._state.value}")
+        if not frame.relaxed:
+            msg = JointState(name=list(frame.angles), position=list(frame.angles.values()))
+            msg.header.stamp = self.get_clock().now().to_msg()
+            self.pub_states.publish(msg)
+
+    def on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        try:
+            self.driver.stop()
+        except (OSError, BackendError) as exc:
+            self.write_errors += 1
+            response.success, response.message = False, f"relaxing the servos failed: {exc}"
+            self.get_logger().error(response.message)
+            return response
+        self._state = self.driver.state
+        self.get_logger().warning("stop: servos relaxed, joint_commands ignored until ~/start")
+        response.success, response.message = True, "servos relaxed; commands ignored"
+        return response
+
+    def on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        was = self.driver.state
+        self.driver.start()
+        self._state = self.driver.state
+        if was is DriverState.STOPPED:
+            self.get_logger().info("start: following joint_commands again")
+            response.message = "following joint_commands again (relaxed until the next one)"
+        else:
+            response.message = f"not stopped ({was.value})"
+        response.success = True
+        return response
+
+    def on_diagnostics(self) -> None:
+        state = self.driver.state
+        new_errors = self.write_errors - self._errors_at_last_report
+        self._errors_at_last_report = self.write_errors
+        if new_errors:
+            level, message = DiagnosticStatus.ERROR, f"{new_errors} failed writes in 1 s"
+        elif state in (DriverState.ACTIVE, DriverState.WAITING):
+            level, message = DiagnosticStatus.OK, state.value
+        else:
+            level, message = DiagnosticStatus.WARN, state.value
+        values = {"backend": self.backend.name, "hardware": self.backend.describe(),
+                  "rate_hz": f"{self.rate:g}", "state": state.name.lower(),
+                  **{k: str(v) for k, v in self.driver.counters.as_dict().items()},
+                  "write_errors": str(self.write_errors)}
+        for name, pulse in self.driver.pulses.items():
+            channel = self.driver.calibration.joints[name].channel
+            values[f"pulse_us.{name}"] = (f"{pulse:.1f} (channel {channel})" if pulse is not None
+                                          else f"off (channel {channel})")
+        status = DiagnosticStatus(level=level, name="tol_hardware: servo driver",
+                                  message=message, hardware_id=self.backend.describe(),
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+
+    def shutdown(self) -> None:
+        """Relax every servo and release the hardware."""
+        try:
+            self.driver.close()
+        except (OSError, BackendError) as exc:
+            print(f"servo_driver_node: relaxing the servos at shutdown failed: {exc}",
+                  flush=True)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = ServoDriverNode()
+        except (BodyError, FileNotFoundError, ValueError, InvalidParameterTypeException) as exc:
+            print(f"servo_driver_node: {exc}", flush=True)
+            raise SystemExit(2) from None
+        except BackendError as exc:
+            print(f"servo_driver_node: {exc}", flush=True)
+            raise SystemExit(1) from None
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
