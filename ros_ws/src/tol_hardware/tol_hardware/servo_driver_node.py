@@ -219,6 +219,12 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # SIGINT/SIGTERM shut the context down from the signal handler; a spin between the
+        # shutdown and its ExternalShutdownException fails with RCLError (context not valid):
+        # a shutdown all the same (seen about 1 in 8 SIGTERMs). Anything else is a bug.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.shutdown()
