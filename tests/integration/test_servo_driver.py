@@ -1,0 +1,341 @@
+"""The servo driver end to end, without hardware: servo_driver_node on a fake PCA9685 (its
+register writes logged to a file) driven by controller_node, which walks on a pose stream this
+test plays back from a fast trial. The pulse widths in the registers are worked out here from
+the datasheet and the calibration, independently of tol_hardware.servo."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosproc import NodeProcess, client, nodes
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from tol_controller.body import brain_file_for, load_body, resolve_robot_file
+from tol_controller.brain import load_brain
+from tol_hardware.calibration import calibration_text, default_calibration
+from tol_sim.trial import TrialRunner
+
+pytestmark = pytest.mark.ros
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LIMIT = math.pi / 4
+# The PCA9685 at 50 Hz: prescale round(25e6 / (4096 * 50)) - 1 = 121, so the PWM runs at
+# 25e6 / (4096 * 122) Hz and one count is 1e6 / (f * 4096) = 4.88 us.
+FREQUENCY = 25e6 / (4096 * 122)
+# The test robot's wiring: channels out of joint order, one joint inverted, one with an offset,
+# one with other end pulses, narrow limits on two (the spider's brain asks for +-45 degrees, so
+# they clamp), and a servo speed no command reaches (no rate limit: every command is sent as
+# it is).
+JOINTS = {
+    "joint_front": {"channel": 5, "inverted": False, "offset": 0.0, "pulse_min_us": 1000,
+                    "pulse_max_us": 2000, "min": -0.5, "max": 0.6, "max_velocity": 1000.0},
+    "joint_back": {"channel": 0, "inverted": True, "offset": 0.0, "pulse_min_us": 1000,
+                   "pulse_max_us": 2000, "min": -LIMIT, "max": LIMIT, "max_velocity": 1000.0},
+    "joint_left": {"channel": 11, "inverted": False, "offset": math.radians(4.0),
+                   "pulse_min_us": 1000, "pulse_max_us": 2000, "min": -0.7, "max": 0.7,
+                   "max_velocity": 1000.0},
+    "joint_right": {"channel": 2, "inverted": False, "offset": 0.0, "pulse_min_us": 1100,
+                    "pulse_max_us": 1950, "min": -LIMIT, "max": LIMIT, "max_velocity": 1000.0},
+}
+CHANNEL = {name: j["channel"] for name, j in JOINTS.items()}
+
+
+def expected_count(name: str, q: float) -> int:
+    """The OFF count a joint angle must give: clamp, invert, offset, linear pulse, counts."""
+    j = JOINTS[name]
+    q = min(j["max"], max(j["min"], q))
+    servo = (-q if j["inverted"] else q) + j["offset"]
+    centre = (j["pulse_min_us"] + j["pulse_max_us"]) / 2
+    half = (j["pulse_max_us"] - j["pulse_min_us"]) / 2
+    pulse = min(2500.0, max(500.0, centre + servo / LIMIT * half))
+    return round(pulse * FREQUENCY * 4096 / 1e6)
+
+
+def write_calibration(path: Path) -> None:
+    lines = ["backend: pca9685", "frequency_hz: 50", "i2c_bus: 1", "address: 0x40", "joints:"]
+    for name, j in JOINTS.items():
+        lines.append(f"  {name}:")
+        lines += [f"    {k}: {json.dumps(v)}" for k, v in j.items()]
+    path.write_text("\n".join(lines) + "\n")
+
+
+class Registers:
+    """The fake PCA9685's channels replayed from the driver's write log: after each write,
+    (time, {channel: OFF count, or None when the full-off bit is set})."""
+
+    def __init__(self, log: Path) -> None:
+        self.log = log
+        self.prescale: int | None = None
+        self.states: list[tuple[float, dict[int, int | None]]] = []
+        self.writes: list[dict] = []
+
+    def read(self) -> Registers:
+        self.states, self.writes, self.prescale = [], [], None
+        channels: dict[int, int | None] = dict.fromkeys(range(16))
+        text = self.log.read_text() if self.log.exists() else ""
+        for line in text.splitlines():
+            if not line.endswith("}"):
+                continue                   # a line being written
+            w = json.loads(line)
+            self.writes.append(w)
+            reg, data = w["register"], w["data"]
+            if reg == 0xFE:
+                self.prescale = data[0]
+            elif reg == 0xFD:              # ALL_LED_OFF_H
+                if data[0] & 0x10:
+                    channels = dict.fromkeys(range(16))
+            elif 0x06 <= reg < 0x46 and (reg - 0x06) % 4 == 0 and len(data) == 4:
+                ch = (reg - 0x06) // 4
+                on, off = data[0] | data[1] << 8, data[2] | (data[3] & 0x0F) << 8
+                assert on == 0, f"channel {ch}: ON count {on}"
+                channels[ch] = None if data[3] & 0x10 else off
+            else:
+                continue
+            self.states.append((w["t"], dict(channels)))
+        return self
+
+    def at(self, t: float) -> dict[int, int | None]:
+        state: dict[int, int | None] = dict.fromkeys(range(16))
+        for ts, s in self.states:
+            if ts > t:
+                break
+            state = s
+        return state
+
+    def first_time(self, ok, after: float) -> float | None:
+        return next((t for t, s in self.states if t >= after and ok(s)), None)
+
+
+def matches(state: dict[int, int | None], names, positions) -> bool:
+    return all(state[CHANNEL[n]] is not None
+               and abs(state[CHANNEL[n]] - expected_count(n, q)) <= 1
+               for n, q in zip(names, positions))
+
+
+NEUTRAL = {CHANNEL[n]: expected_count(n, 0.0) for n in JOINTS}
+
+
+def is_neutral(state) -> bool:
+    return all(state[ch] is not None and abs(state[ch] - c) <= 1 for ch, c in NEUTRAL.items())
+
+
+def all_off(state) -> bool:
+    return all(v is None for v in state.values())
+
+
+def recorded_poses(duration: float = 5.0):
+    body_file = resolve_robot_file("spider")
+    runner = TrialRunner()
+    try:
+        trial = runner.run(load_body(body_file), load_brain(brain_file_for(body_file)),
+                           (10.0, 0.0), duration)
+    finally:
+        runner.close()
+    assert trial.ok and len(trial.path) > 10
+    return [(float(x), float(y), float(h)) for _, x, y, h in trial.path]
+
+
+def test_driver_follows_the_controller_through_the_calibration_and_its_watchdogs(
+        ros_domain, tmp_path):
+    poses = recorded_poses()
+    cal_file, bus_log = tmp_path / "spider.calibration.yaml", tmp_path / "bus.jsonl"
+    write_calibration(cal_file)
+    driver_args = ("tol_hardware", "servo_driver_node", "--ros-args", "-p", "robot:=spider",
+                   "-p", f"calibration:={cal_file}", "-p", f"fake_bus:={bus_log}",
+                   "-p", "command_timeout:=0.5", "-p", "relax_timeout:=1.0", "-p", "rate:=50.0")
+    with nodes(ros_domain, driver_args) as (driver,), client(ros_domain) as c:
+        ctl = NodeProcess(ros_domain, "tol_controller", "controller_node", "--ros-args",
+                          "-p", "robot:=spider", "-p", "pose_source:=pose")
+        try:
+            commands: list[tuple[float, list[str], list[float]]] = []
+            states: list[JointState] = []
+            diagnostics: list[DiagnosticArray] = []
+            c.node.create_subscription(
+                JointState, "joint_commands",
+                lambda m: commands.append((time.time(), list(m.name), list(m.position))),
+                RELIABLE)
+            c.node.create_subscription(JointState, "joint_states", states.append, RELIABLE)
+            c.node.create_subscription(DiagnosticArray, "diagnostics", diagnostics.append,
+                                       RELIABLE)
+            pose_pub = c.node.create_publisher(PoseStamped, "pose", RELIABLE)
+            feed = {"k": 0, "last": 0.0}
+
+            def stream(seconds: float) -> None:
+                """Play the trial's path as PoseStamped at 10 Hz, stamped now."""
+                end = time.monotonic() + seconds
+                while time.monotonic() < end:
+                    x, y, h = poses[feed["k"] % len(poses)]
+                    feed["k"] += 1
+                    msg = PoseStamped()
+                    msg.header.stamp = c.node.get_clock().now().to_msg()
+                    msg.header.frame_id = "world"
+                    msg.pose.position.x, msg.pose.position.y = x, y
+                    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(h / 2), \
+                        math.cos(h / 2)
+                    pose_pub.publish(msg)
+                    feed["last"] = time.time()
+                    c.spin_for(0.1)
+
+            def walking() -> bool:
+                return any(any(abs(q) > 0.05 for q in p) for _, _, p in commands[-3:])
+
+            c.spin_until(lambda: len(commands) >= 3 and bool(diagnostics), 60.0,
+                         f"controller commands and driver diagnostics (driver: "
+                         f"{driver.output()[-500:]} ctl: {ctl.output()[-500:]})")
+            # 1. Walking: every command reaches the registers through the calibration.
+            deadline = time.monotonic() + 30.0
+            while not walking():
+                assert time.monotonic() < deadline, f"no walking ({ctl.output()[-500:]})"
+                stream(0.5)
+            start = time.time()
+            stream(4.0)
+            c.spin_for(0.3)
+            regs = Registers(bus_log).read()
+            assert regs.prescale == 121
+            walk = [cmd for cmd in commands if cmd[0] >= start]
+            assert len(walk) >= 25, len(walk)
+            assert all(n == list(JOINTS) for _, n, _ in walk)
+            missed = []
+            for (t, names, positions), nxt in itertools.pairwise(walk):
+                window = [s for ts, s in regs.states if t - 0.05 <= ts <= nxt[0] + 0.1]
+                if not any(matches(s, names, positions) for s in window):
+                    missed.append((round(t - start, 3), positions))
+            # Each command is held for 125 ms, six servo updates; a driver starved that long
+            # on a loaded machine may skip one, never more.
+            assert len(missed) <= max(1, len(walk) // 20), missed
+            # ... and nothing but commanded pulses is written.
+            for w in regs.writes:
+                if w["t"] < start or w["register"] not in [0x06 + 4 * ch for ch in NEUTRAL]:
+                    continue
+                ch = (w["register"] - 0x06) // 4
+                name = next(n for n, c_ in CHANNEL.items() if c_ == ch)
+                k = list(JOINTS).index(name)
+                off = w["data"][2] | (w["data"][3] & 0x0F) << 8
+                recent = [p for t, _, p in commands if w["t"] - 0.4 <= t <= w["t"] + 0.05]
+                assert recent, f"a write with no command before it at {w['t'] - start:.3f} s"
+                assert any(abs(off - expected_count(name, p[k])) <= 1 for p in recent), \
+                    (name, off, [expected_count(name, p[k]) for p in recent])
+            clamped = [p for _, _, p in walk if not -0.5 <= p[0] <= 0.6]
+            assert clamped, "the test should exercise the limits"
+            # joint_states carries what was sent: the clamped commands.
+            sent = [list(m.position) for m in states]
+            assert sent and all(-0.5 - 1e-9 <= p[0] <= 0.6 + 1e-9 for p in sent)
+            assert all(list(m.name) == list(JOINTS) for m in states)
+
+            # 2. Poses stop: the controller holds neutral after its input_timeout (0.5 s,
+            # checked at its 8 Hz ticks), and the driver sends it.
+            last_pose = feed["last"]
+            c.spin_for(1.5)
+            regs.read()
+            t_neutral = regs.first_time(is_neutral, last_pose)
+            assert t_neutral is not None, "no neutral pulses after the poses stopped"
+            assert t_neutral - last_pose <= 0.5 + 0.125 + 0.1, t_neutral - last_pose
+            assert all(q == 0.0 for q in commands[-1][2])
+
+            # 3. The controller dies mid-stride: the driver's own watchdog sends neutral
+            # within command_timeout, then relaxes every servo relax_timeout later.
+            stream(1.0)
+            while not walking():
+                stream(0.3)
+            ctl.stop()
+            c.spin_for(2.0)
+            last_command, names, positions = commands[-1]
+            regs.read()
+            held = regs.at(last_command + 0.35)       # the last command, held until timeout
+            assert matches(held, names, positions) and not is_neutral(held), (held, positions)
+            t_neutral = regs.first_time(is_neutral, last_command + 0.35)
+            assert t_neutral is not None, f"no neutral after the commands stopped " \
+                                          f"({driver.output()[-500:]})"
+            assert 0.45 <= t_neutral - last_command <= 0.6, t_neutral - last_command
+            t_off = regs.first_time(all_off, t_neutral)
+            assert t_off is not None and 0.8 <= t_off - t_neutral <= 1.3, t_off
+            assert any(s.values and {v.key: v.value for v in s.values}["timeouts"] != "0"
+                       for d in diagnostics[-3:] for s in d.status)
+        finally:
+            ctl.stop()
+
+        # 4. ~/stop relaxes every channel and keeps them relaxed whatever arrives; ~/start
+        # resumes.
+        cmd_pub = c.node.create_publisher(JointState, "joint_commands", RELIABLE)
+
+        def command(seconds: float, q: float = 0.3) -> None:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                cmd_pub.publish(JointState(name=list(JOINTS), position=[q] * 4))
+                c.spin_for(0.05)
+
+        command(1.0)
+        assert matches(Registers(bus_log).read().at(time.time()), list(JOINTS), [0.3] * 4)
+        stop = c.node.create_client(Trigger, "servo_driver_node/stop")
+        start_srv = c.node.create_client(Trigger, "servo_driver_node/start")
+        before = time.time()
+        reply = c.call(stop, Trigger.Request())
+        assert reply.success, reply.message
+        command(0.7)
+        regs = Registers(bus_log).read()
+        assert all_off(regs.at(time.time()))
+        after_stop = [w for w in regs.writes if w["t"] >= before]
+        assert [w["register"] for w in after_stop] == [0xFD] and after_stop[0]["data"] == [0x10]
+        assert c.call(start_srv, Trigger.Request()).success
+        command(0.7, 0.1)
+        assert matches(Registers(bus_log).read().at(time.time()), list(JOINTS), [0.1] * 4)
+        n = len(diagnostics)
+        while len(diagnostics) == n:          # commands go on: the driver stays active
+            command(0.1, 0.1)
+        diag = {v.key: v.value for v in diagnostics[-1].status[0].values}
+        assert diag["backend"] == "pca9685" and diag["state"] == "active"
+        assert int(diag["clamps"]) > 0 and int(diag["timeouts"]) >= 1
+        assert diag["rate_hz"] == "50"
+
+        # 5. SIGTERM: the servos are relaxed on the way out.
+        os.kill(driver.proc.pid, signal.SIGTERM)
+        assert driver.proc.wait(timeout=15) == 0, driver.output()[-1000:]
+        regs = Registers(bus_log).read()
+        assert regs.writes[-1]["register"] == 0xFD and all_off(regs.states[-1][1])
+
+
+def test_dry_run_works_anywhere_and_bad_parameters_exit_with_code_2(ros_domain, tmp_path):
+    with nodes(ros_domain, ("tol_hardware", "servo_driver_node", "--ros-args",
+                            "-p", "robot:=spider", "-p", "backend:=dry")) as (drv,), \
+            client(ros_domain) as c:
+        states: list[JointState] = []
+        c.node.create_subscription(JointState, "joint_states", states.append, RELIABLE)
+        pub = c.node.create_publisher(JointState, "joint_commands", RELIABLE)
+        body = load_body(resolve_robot_file("spider"))
+        deadline = time.monotonic() + 60
+        while not states:
+            assert time.monotonic() < deadline, drv.output()[-500:]
+            pub.publish(JointState(name=[*body.joint_names, "joint_nope"],
+                                   position=[0.1, math.nan, 0.2, 0.0, 1.0]))
+            c.spin_for(0.1)
+        assert list(states[-1].name) == body.joint_names
+        c.spin_for(0.5)
+        assert drv.alive()
+    out = drv.output()
+    assert out.count("no joint 'joint_nope'") == 1
+    assert "not a finite number for joint_back" in out
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(calibration_text(default_calibration(body)).replace("channel: 0",
+                                                                      "chanel: 0"))
+    for args, message in [
+        (["-p", "backend:=servo"], "backend: must be one of pca9685, pigpio, dry, got 'servo'"),
+        (["-p", "rate:=0"], "rate: must be a finite number > 0 and <= 1000, got 0"),
+        (["-p", f"calibration:={bad}"],
+         "joints.joint_front.chanel: unknown key (did you mean 'channel'?)"),
+        (["-p", "robot:=nosuch"], "no robot file 'nosuch'"),
+    ]:
+        proc = NodeProcess(ros_domain, "tol_hardware", "servo_driver_node", "--ros-args",
+                           "-p", "robot:=spider", *args)
+        assert proc.proc.wait(timeout=60) == 2, proc.output()
+        lines = [ln for ln in proc.output().splitlines() if ln.startswith("servo_driver_node:")]
+        assert len(lines) == 1 and message in lines[0], proc.output()
