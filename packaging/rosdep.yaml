@@ -25,3 +25,7 @@ python3-imageio-ffmpeg-pip:
   ubuntu:
     pip:
       packages: [imageio-ffmpeg]
+python3-opencv-contrib-headless-pip:
+  ubuntu:
+    pip:
+      packages: [opencv-contrib-python-headless]

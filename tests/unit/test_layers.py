@@ -27,6 +27,7 @@ NO_ROS_NO_PHYSICS = (
     "tol_evolution.cli.experiment", "tol_evolution.cli.describe",
     "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",
     "tol_analysis.figures", "tol_analysis.report", "tol_analysis.analyze",
+    "tol_tracking.aruco", "tol_tracking.images", "tol_tracking.marker_image",
 )
 # Read bags without the generated message package (the schema is in the bag).
 NO_MESSAGE_PACKAGE = (

@@ -20,7 +20,8 @@ KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "sklearn": "python3-
         "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "PIL": "python3-pil",
         "imageio": "python3-imageio",
         "pybullet": "python3-pybullet-pip", "mcap": "python3-mcap-pip",
-        "mcap_ros2": "python3-mcap-ros2-support-pip"}
+        "mcap_ros2": "python3-mcap-ros2-support-pip",
+        "cv2": "python3-opencv-contrib-headless-pip"}
 
 
 def declared(package: str) -> set[str]:

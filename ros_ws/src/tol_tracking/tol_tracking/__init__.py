@@ -1,0 +1,1 @@
+"""Pose of a robot's core from an overhead camera (ArUco markers)."""

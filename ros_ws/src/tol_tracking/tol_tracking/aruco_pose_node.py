@@ -1,0 +1,203 @@
+"""ArUco pose node: the pose of a robot's core from an overhead camera.
+
+    ros2 run tol_tracking aruco_pose_node --ros-args -p camera_info:=cam.yaml -p device:=0
+    ros2 run tol_tracking aruco_pose_node --ros-args -p camera_info:=cam.yaml \\
+        -r image:=/camera/image_raw                       # frames from a camera driver
+
+Publishes ``pose`` (geometry_msgs/PoseStamped in ``frame_id``, default ``odom``: the core's
+centre and orientation in the frame of the reference marker on the floor; what
+``controller_node`` takes with ``pose_source:=pose``), stamped with the image's stamp (or the
+capture time with ``device``), one per frame in which both markers are seen -- nothing for a
+frame without them, so the controller holds the neutral pose after its input_timeout. Frames
+come from ``device`` (a cv2.VideoCapture index such as 0, a video file or an image sequence
+such as frames/%04d.png) or, with ``device`` empty, from the ``image`` topic
+(sensor_msgs/Image, rgb8, bgr8 or mono8; the raw image, which the calibration describes).
+
+Parameters: ``camera_info`` (the calibration YAML: ROS camera_info or OpenCV's), ``device``,
+``dictionary`` (DICT_4X4_50), ``core_id`` (1), ``core_size`` (0.07 m, the black square's side),
+``reference_id`` (0), ``reference_size`` (0.15 m), ``core_height`` (0.045 m: the core's centre
+is half of it below its marker), ``reference_hold`` (0 s: how long the last reference pose
+stands in while the reference marker is hidden; a fixed camera only), ``frame_id``, ``rate``
+(30 Hz: frames read from ``device`` per second; at most that many frames of the topic are
+processed, 0 = every one), ``image_qos`` (``reliable``, the default of camera drivers and
+image_transport; ``best_effort`` for a driver publishing with the sensor-data QoS, which a
+reliable subscription does not hear -- but a best-effort megabyte frame is often lost
+between two processes: measured here, 2 to 3 in 10 arrived). The logic is
+tol_tracking.aruco; this file is wiring.
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Image
+
+from tol_tracking.aruco import CorePose, MarkerTracker, load_camera
+from tol_tracking.images import EncodingError, grey_image
+
+WARN_PERIOD = 5.0   # s between two warnings of the same kind
+
+
+class EndOfFrames(Exception):
+    """The video file or image sequence given as ``device`` has no more frames."""
+
+
+class ArucoPoseNode(Node):
+    def __init__(self) -> None:
+        super().__init__("aruco_pose_node")
+        p = self.declare_parameter
+        camera_info = p("camera_info", "").value
+        device = p("device", "", ParameterDescriptor(dynamic_typing=True)).value
+        frame_id = p("frame_id", "odom").value
+        rate = float(p("rate", 30.0).value)
+        image_qos = p("image_qos", "reliable").value
+        if not camera_info:
+            raise ValueError("parameter camera_info: must be the path of the camera's "
+                             "calibration YAML (ROS camera_info or OpenCV), got ''")
+        if image_qos not in ("reliable", "best_effort"):
+            raise ValueError(f"parameter image_qos: must be 'reliable' or 'best_effort', got "
+                             f"{image_qos!r}")
+        if not rate >= 0:
+            raise ValueError(f"parameter rate: must be >= 0, got {rate:g}")
+        self.tracker = MarkerTracker(
+            load_camera(camera_info),
+            dictionary=p("dictionary", "DICT_4X4_50").value,
+            core_id=p("core_id", 1).value,
+            core_size_m=float(p("core_size", 0.07).value),
+            reference_id=p("reference_id", 0).value,
+            reference_size_m=float(p("reference_size", 0.15).value),
+            core_height_m=float(p("core_height", 0.045).value),
+            reference_hold_s=float(p("reference_hold", 0.0).value))
+        self.frame_id = frame_id
+        self.period = 1.0 / rate if rate > 0 else 0.0
+        self._last_frame = -1e18             # monotonic time of the last frame processed
+        self._warned: dict[str, float] = {}
+        self._tracking = False
+        self.pub = self.create_publisher(
+            PoseStamped, "pose", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        cam = self.tracker.camera
+        source = f"device {device!r}" if device != "" else "topic image"
+        if device != "":
+            if rate <= 0:
+                raise ValueError(f"parameter rate: must be > 0 with a device, got {rate:g}")
+            self._open(device)
+            self.create_timer(self.period, self.on_capture)
+        else:
+            reliability = (ReliabilityPolicy.RELIABLE if image_qos == "reliable"
+                           else ReliabilityPolicy.BEST_EFFORT)
+            self.create_subscription(Image, "image", self.on_image,
+                                     QoSProfile(depth=2, reliability=reliability))
+        self.get_logger().info(
+            f"frames from {source}, camera {cam.width}x{cam.height} ({camera_info}); "
+            f"{self.tracker.dictionary} core marker {self.tracker.core_id} "
+            f"({self.tracker.core_size:g} m), reference marker {self.tracker.reference_id} "
+            f"({self.tracker.reference_size:g} m); pose in frame {frame_id!r}")
+
+    def _open(self, device) -> None:
+        self.device = device
+        index = device if isinstance(device, int) else (
+            int(device) if isinstance(device, str) and device.isdigit() else None)
+        self.capture = cv2.VideoCapture(index if index is not None else str(device))
+        self.is_camera = index is not None
+        if not self.capture.isOpened():
+            raise ValueError(f"parameter device: cannot open {device!r} (a camera index, a "
+                             f"video file or an image sequence such as frames/%04d.png)")
+        if self.is_camera:
+            self.capture.set(cv2.CAP_PROP_FRAME_WIDTH, self.tracker.camera.width)
+            self.capture.set(cv2.CAP_PROP_FRAME_HEIGHT, self.tracker.camera.height)
+            self.capture.set(cv2.CAP_PROP_BUFFERSIZE, 1)
+
+    def on_capture(self) -> None:
+        if not self.capture.grab():
+            if not self.is_camera:
+                raise EndOfFrames(f"device {self.device!r}: no more frames")
+            self._warn("grab", f"device {self.device!r}: no frame")
+            return
+        stamp = self.get_clock().now()
+        ok, frame = self.capture.retrieve()
+        if ok:
+            self._process(frame, stamp.to_msg())
+
+    def on_image(self, msg: Image) -> None:
+        now = time.monotonic()
+        if now - self._last_frame < self.period * 0.95:
+            return
+        self._last_frame = now
+        try:
+            grey = grey_image(msg.encoding, msg.height, msg.width, msg.step, msg.data)
+        except EncodingError as exc:
+            self._warn(f"encoding {msg.encoding}", f"frame skipped: {exc}")
+            return
+        stamp = msg.header.stamp
+        if stamp.sec == 0 and stamp.nanosec == 0:
+            self._warn("stamp", "image not stamped: the pose gets the time of arrival")
+            stamp = self.get_clock().now().to_msg()
+        self._process(grey, stamp)
+
+    def _process(self, frame, stamp) -> None:
+        try:
+            pose = self.tracker.locate(frame, stamp.sec + stamp.nanosec * 1e-9)
+        except ValueError as exc:
+            self._warn("frame", f"frame skipped: {exc}")
+            return
+        if pose is None:
+            if self._tracking:
+                self.get_logger().warning(f"no pose: {self.tracker.problem}")
+                self._warned["no pose"] = time.monotonic()
+            else:
+                self._warn("no pose", f"no pose: {self.tracker.problem}")
+            self._tracking = False
+            return
+        if not self._tracking:
+            self.get_logger().info(f"tracking: core at ({pose.x:.3f}, {pose.y:.3f}) m, "
+                                   f"heading {pose.heading * 57.29577951308232:.1f} deg")
+            self._tracking = True
+        self.pub.publish(pose_message(pose, stamp, self.frame_id))
+
+    def _warn(self, kind: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._warned.get(kind, -1e18) >= WARN_PERIOD:
+            self._warned[kind] = now
+            self.get_logger().warning(text)
+
+
+def pose_message(pose: CorePose, stamp, frame_id: str) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = pose.x, pose.y, pose.z
+    q = msg.pose.orientation
+    q.x, q.y, q.z, q.w = pose.quaternion
+    return msg
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ArucoPoseNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except EndOfFrames as exc:
+        node.get_logger().info(str(exc))
+    except (ValueError, InvalidParameterTypeException) as exc:
+        print(f"aruco_pose_node: {exc}", flush=True)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
