@@ -29,7 +29,7 @@ POSES = [(0.4, -0.3, math.radians(30)), (-0.6, 0.5, math.radians(-120)),
 @pytest.fixture(scope="module")
 def frames():
     """Grey frames with both markers at POSES, and one with the reference alone."""
-    with_core = [render(CAM, [floor_marker(0, 0.15), core_marker(1, 0.07, x, y, h)], seed=k)
+    with_core = [render(CAM, [floor_marker(0, 0.15), core_marker(1, 0.065, x, y, h)], seed=k)
                  for k, (x, y, h) in enumerate(POSES)]
     return with_core, render(CAM, [floor_marker(0, 0.15)], seed=9)
 

@@ -2,7 +2,7 @@
 conversion and the printable markers.
 
 The frames (tests/aruco_scene.py) are rendered from known poses: a 1600 x 1200 camera 1.5 m
-above the floor, tilted 5 degrees, the 0.15 m reference marker at the origin and the 0.07 m
+above the floor, tilted 5 degrees, the 0.15 m reference marker at the origin and the 0.065 m
 core marker on top of a core anywhere within +-1 m, at any heading.
 """
 
@@ -38,7 +38,7 @@ from tol_tracking.aruco import (
 from tol_tracking.images import EncodingError, grey_image, image_fields
 from tol_tracking.marker_image import marker_png
 
-CORE, REFERENCE = 0.07, 0.15      # marker sides (m)
+CORE, REFERENCE = 0.065, 0.15     # marker sides (m)
 
 
 @pytest.fixture(scope="module")

@@ -213,16 +213,18 @@ class MarkerTracker:
     """Finds the core and reference markers in a frame and returns the core's pose.
 
     ``core_size_m`` and ``reference_size_m`` are the sides of the markers' black squares (the
-    white margin around them not included); ``core_height_m`` is the core's height: the marker
-    on its top face lies that much above the floor when the core does, and the pose returned
-    is the core's centre, half of it below the marker. ``reference_hold_s`` > 0 keeps the last
-    reference pose for that many seconds (of the ``t`` given to :meth:`locate`) while the
-    reference marker is not seen -- right only while the camera does not move (a robot
-    walking over the reference, a hand); 0 needs the reference in every frame.
+    white margin around them not included: a 4x4 marker of 0.065 m with a margin of one cell,
+    10.8 mm, is 8.7 cm across and fits on the 8.9 cm top of the core); ``core_height_m`` is
+    the core's height: the pose returned is the core's centre, half of it below the marker
+    (along the core's own z axis, so a tilted core is placed right too).
+    ``reference_hold_s`` > 0 keeps the last reference pose for that many seconds (of the
+    ``t`` given to :meth:`locate`) while the reference marker is not seen -- right only
+    while the camera does not move (a robot walking over the reference, a hand); 0 needs
+    the reference in every frame.
     """
 
     def __init__(self, camera: Camera, dictionary: str = "DICT_4X4_50", core_id: int = 1,
-                 core_size_m: float = 0.07, reference_id: int = 0,
+                 core_size_m: float = 0.065, reference_id: int = 0,
                  reference_size_m: float = 0.15, core_height_m: float = CORE_HEIGHT_M,
                  reference_hold_s: float = 0.0) -> None:
         if not (isinstance(dictionary, str) and dictionary in DICTIONARIES):
@@ -359,9 +361,11 @@ def refine_corners(grey: np.ndarray, corners: np.ndarray, camera: Camera,
     marker look a percent or two smaller, hence that much farther (2 cm at 1.5 m for a marker
     of 28 px). An edge is not biased that way: along each side, between 15 % and 85 % of its
     length, the edge point is where the intensity across it crosses halfway from the black
-    border to the white margin; the side is the least-squares line through those points.
-    Twice: the first pass (in raw pixels) moves the detector's corners onto the edges, the
-    second fits the sides in undistorted pixels, where they are straight. ``cells``: the
+    border to the white margin, which the profile's area across the edge gives (the level
+    on either side from its ends); the side is the least-squares line through those points.
+    Three passes: the first two (in raw pixels) move the corners onto the edges, so the
+    profiles end up centred on them (off-centre, a blurred edge's ends are not yet level);
+    the last fits the sides in undistorted pixels, where they are straight. ``cells``: the
     marker's cells across, its black border included (6 for a 4x4 dictionary). The marker
     needs its white margin (a cell wide is plenty). A side with too few edge points keeps the
     detector's corners.
@@ -369,12 +373,14 @@ def refine_corners(grey: np.ndarray, corners: np.ndarray, camera: Camera,
     corners = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     fallback = camera.undistort(corners)
     image = grey.astype(np.float32)
-    first = _edge_lines(image, corners, cells, lambda p: p)
-    if first is None:
-        return fallback
-    raw = np.array([_intersect(first[k - 1], first[k]) for k in range(4)])
-    if not np.all(np.isfinite(raw)) or np.max(np.abs(raw - corners)) > 2.5:
-        return fallback
+    raw = corners
+    for _ in range(2):
+        first = _edge_lines(image, raw, cells, lambda p: p)
+        if first is None:
+            return fallback
+        raw = np.array([_intersect(first[k - 1], first[k]) for k in range(4)])
+        if not np.all(np.isfinite(raw)) or np.max(np.abs(raw - corners)) > 2.5:
+            return fallback
     lines = _edge_lines(image, raw, cells, camera.undistort)
     if lines is None:
         return fallback
@@ -387,12 +393,6 @@ def refine_corners(grey: np.ndarray, corners: np.ndarray, camera: Camera,
 def _edge_lines(image: np.ndarray, corners: np.ndarray, cells: int, transform):
     """The 4 sides of the quadrilateral ``corners`` as lines (point, direction) fitted to
     the ``transform`` of their edge points, or None when a side has fewer than 4."""
-    side_px = np.mean(np.linalg.norm(corners - np.roll(corners, -1, axis=0), axis=1))
-    cell = side_px / cells
-    reach = float(np.clip(0.45 * cell, 0.8, 2.5))      # stay inside the black border
-    steps = np.linspace(-reach, reach, int(round(reach / 0.125)) * 2 + 1)
-    count = int(np.clip(side_px * 0.7, 4, 200))
-    quarter = max(1, len(steps) // 4)
     centre = corners.mean(axis=0)
     lines = []
     for k in range(4):
@@ -401,6 +401,15 @@ def _edge_lines(image: np.ndarray, corners: np.ndarray, cells: int, transform):
         normal = np.array([along[1], -along[0]])
         if np.dot(normal, (a + b) / 2 - centre) < 0:
             normal = -normal                 # outward: from the black border to the margin
+        # The profile spans half a cell either side of the edge (a cell measured across
+        # this side: a marker seen at a slant is narrower one way), clear of the data cells
+        # inside and of the margin's far edge outside.
+        opposite = (corners[(k + 2) % 4] + corners[(k + 3) % 4]) / 2
+        cell = abs(np.dot(opposite - a, normal)) / cells
+        reach = float(np.clip(0.5 * cell, 0.8, 2.5))
+        steps = np.linspace(-reach, reach, int(round(reach / 0.125)) * 2 + 1)
+        quarter = max(1, len(steps) // 4)
+        count = int(np.clip(np.linalg.norm(b - a) * 0.7, 4, 200))
         base = a + np.outer(np.linspace(0.15, 0.85, count), b - a)
         samples = (base[:, None, :] + steps[None, :, None] * normal).astype(np.float32)
         profile = cv2.remap(image, samples[..., 0], samples[..., 1], cv2.INTER_LINEAR,

@@ -14,7 +14,7 @@ such as frames/%04d.png) or, with ``device`` empty, from the ``image`` topic
 (sensor_msgs/Image, rgb8, bgr8 or mono8; the raw image, which the calibration describes).
 
 Parameters: ``camera_info`` (the calibration YAML: ROS camera_info or OpenCV's), ``device``,
-``dictionary`` (DICT_4X4_50), ``core_id`` (1), ``core_size`` (0.07 m, the black square's side),
+``dictionary`` (DICT_4X4_50), ``core_id`` (1), ``core_size`` (0.065 m, the black square's side),
 ``reference_id`` (0), ``reference_size`` (0.15 m), ``core_height`` (0.045 m: the core's centre
 is half of it below its marker), ``reference_hold`` (0 s: how long the last reference pose
 stands in while the reference marker is hidden; a fixed camera only), ``frame_id``, ``rate``
@@ -71,7 +71,7 @@ class ArucoPoseNode(Node):
             load_camera(camera_info),
             dictionary=p("dictionary", "DICT_4X4_50").value,
             core_id=p("core_id", 1).value,
-            core_size_m=float(p("core_size", 0.07).value),
+            core_size_m=float(p("core_size", 0.065).value),
             reference_id=p("reference_id", 0).value,
             reference_size_m=float(p("reference_size", 0.15).value),
             core_height_m=float(p("core_height", 0.045).value),

@@ -1,7 +1,7 @@
 """Print-ready PNG of an ArUco marker: ``ros2 run tol_tracking aruco_marker ID --size M``.
 
     ros2 run tol_tracking aruco_marker 0 --size 0.15 --out reference.png
-    ros2 run tol_tracking aruco_marker 1 --size 0.07 --out core.png
+    ros2 run tol_tracking aruco_marker 1 --size 0.065 --out core.png
 
 The black square is ``--size`` metres a side when printed at 100 % ("actual size"): the PNG
 carries its resolution (pHYs), about ``--dpi``, adjusted so the square is a whole number of
@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("id", type=int, help="marker id (the tracker: core 1, reference 0)")
     parser.add_argument("--size", type=float, required=True,
-                        help="side of the black square in metres (core 0.07, reference 0.15)")
+                        help="side of the black square in metres (core 0.065, reference 0.15)")
     parser.add_argument("--dictionary", default="DICT_4X4_50")
     parser.add_argument("--dpi", type=float, default=300.0, help="about (default 300)")
     parser.add_argument("--margin", type=float, default=1.0, help="white margin, in cells")
