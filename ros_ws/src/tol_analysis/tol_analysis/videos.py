@@ -15,6 +15,7 @@ from typing import Any
 
 from tol_analysis.plotting import Figure, mode_label, ordered_groups, plot_json
 from tol_analysis.runs import RunData
+from tol_analysis.stat_tools import SHORT_LABELS
 
 FPS = 5.0
 SIZE = (320, 240)
@@ -52,7 +53,9 @@ def best_robot_videos(groups: dict[str, list[RunData]], out_dir: Path, fps: floa
                 video.unlink()          # the analysis redraws everything it writes
             folder.mkdir(parents=True, exist_ok=True)
             trial = pick(records, robot=robot.id, target=k)
-            result = replay(trial, video=video, fps=fps, size=size)
+            title = (f"{SHORT_LABELS.get(mode, mode)} robot {robot.id}, target "
+                     f"{float(direction):g} deg")
+            result = replay(trial, video=video, fps=fps, size=size, title=title)
             files.append(video)
             entries.append({"target": k, "direction_deg": float(direction),
                             "fitness": trial.fitness, "file": video.name,
@@ -68,7 +71,7 @@ def best_robot_videos(groups: dict[str, list[RunData]], out_dir: Path, fps: floa
     same = all(e["path_equals_recorded"] for n in numbers.values() for e in n["trials"])
     check = ("every replayed path equals the recorded one" if same
              else "SOME REPLAYED PATHS DIFFER FROM THE RECORDED ONES (see the numbers)")
-    return Figure("best_robot_videos", "", "The best robots walking",
+    return Figure("trajectory_videos", "", "The best robots walking toward each target",
                  f"The fittest robot of each method replayed toward each target ({who}), "
                  f"{fps:g} frames per simulated second: the magenta line is its path, the green "
                  f"ring or edge arrow the target; {check}.", files, plot_json(numbers),

@@ -231,9 +231,10 @@ class _Observers:
 
 def replay(trial: RecordedTrial, bag: str | Path | None = None,
            video: str | Path | None = None, fps: float = 10.0,
-           size: tuple[int, int] = (480, 360)) -> ReplayResult:
-    """Run the trial again; write the bag (a single MCAP file) and the video if asked; compare
-    the path with the recorded one. Nothing is written over: an existing file is refused."""
+           size: tuple[int, int] = (480, 360), title: str | None = None) -> ReplayResult:
+    """Run the trial again; write the bag (a single MCAP file) and the video if asked (its
+    title: the trial's label unless given); compare the path with the recorded one. Nothing
+    is written over: an existing file is refused."""
     for p in (bag, video):
         if p is not None and Path(p).exists():
             raise ReplayError(f"{p} exists already: choose another file")
@@ -243,7 +244,8 @@ def replay(trial: RecordedTrial, bag: str | Path | None = None,
     if video is not None:
         from tol_sim.video import VideoRecorder
 
-        recorder = VideoRecorder(trial.target, fps=fps, size=size, title=trial.label)
+        recorder = VideoRecorder(trial.target, fps=fps, size=size,
+                                 title=trial.label if title is None else title)
     out = McapFile(bag, TOPICS, LATCHED, library="tol_evolution replay (mcap)") if bag else None
     bag_observer = _BagObserver(out, trial) if out is not None else None
     # Observe at every bag state and every video frame: the gcd of their physics steps.
