@@ -28,11 +28,8 @@ from __future__ import annotations
 
 import math
 
-import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
-from rclpy.exceptions import InvalidParameterTypeException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -57,6 +54,7 @@ from tol_controller.controller import (
 from tol_controller.lockstep import LockstepTicks, Tick
 from tol_controller.markers import target_marker
 from tol_controller.messages import stamp, stamp_seconds
+from tol_controller.node_main import run_node
 from tol_controller.steering import yaw_from_quaternion
 
 
@@ -225,22 +223,8 @@ class ControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BodyError, BrainError, FileNotFoundError, ValueError,
-            InvalidParameterTypeException) as exc:
-        print(f"controller_node: {exc}", flush=True)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node("controller_node", ControllerNode, args,
+             refused=(BodyError, BrainError, FileNotFoundError))
 
 
 if __name__ == "__main__":

@@ -26,12 +26,9 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -39,6 +36,7 @@ from std_srvs.srv import Trigger
 
 from tol_controller.body import DEFAULT_ROBOT, BodyError, load_body, resolve_robot_file
 from tol_controller.checks import require_choice, require_number
+from tol_controller.node_main import run_node
 from tol_hardware.backends import BackendError, open_backend
 from tol_hardware.calibration import (
     BACKENDS,
@@ -205,32 +203,8 @@ class ServoDriverNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = ServoDriverNode()
-        except (BodyError, FileNotFoundError, ValueError, InvalidParameterTypeException) as exc:
-            print(f"servo_driver_node: {exc}", flush=True)
-            raise SystemExit(2) from None
-        except BackendError as exc:
-            print(f"servo_driver_node: {exc}", flush=True)
-            raise SystemExit(1) from None
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # SIGINT/SIGTERM shut the context down from the signal handler; a spin between the
-        # shutdown and its ExternalShutdownException fails with RCLError (context not valid):
-        # a shutdown all the same (seen about 1 in 8 SIGTERMs). Anything else is a bug.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node("servo_driver_node", ServoDriverNode, args,
+             refused=(BodyError, FileNotFoundError), unavailable=(BackendError,))
 
 
 if __name__ == "__main__":

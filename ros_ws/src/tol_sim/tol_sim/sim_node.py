@@ -32,8 +32,7 @@ import rclpy
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as NavPath
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -49,6 +48,7 @@ from tol_controller.checks import require_int, require_number
 from tol_controller.controller import ControllerSettings
 from tol_controller.markers import PathTrace, robot_markers
 from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
+from tol_controller.node_main import run_node
 from tol_controller.urdf import to_urdf
 from tol_sim.outcome import MAX_DURATION, SAMPLE_PERIOD, path_samples, result_fields
 from tol_sim.state import clock_msg, joint_state_msg, odom_msg
@@ -372,29 +372,18 @@ class SimNode(Node):
         self.runner.close()
 
 
+def _spin(node: Node) -> None:
+    # One executor thread for the service and the command subscription; the live simulation
+    # runs in its own thread. (This rclpy's MultiThreadedExecutor adds 50-200 ms latency
+    # spikes to lockstep ticks; single-threaded, a tick takes ~5 ms.) A trial batch therefore
+    # pauses the intake of joint_commands of a live simulation until it is done.
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    executor.spin()
+
+
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        # One executor thread for the service and the command subscription; the live
-        # simulation runs in its own thread. (This rclpy's MultiThreadedExecutor adds 50-200 ms
-        # latency spikes to lockstep ticks; single-threaded, a tick takes ~5 ms.) A trial batch
-        # therefore pauses the intake of joint_commands of a live simulation until it is done.
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BodyError, FileNotFoundError, ValueError, InvalidParameterTypeException) as exc:
-        print(f"sim_node: {exc}", flush=True)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node("sim_node", SimNode, args, refused=(BodyError, FileNotFoundError), spin=_spin)
 
 
 if __name__ == "__main__":

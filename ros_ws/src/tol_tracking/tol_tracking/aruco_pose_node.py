@@ -31,15 +31,13 @@ from __future__ import annotations
 import time
 
 import cv2
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
 
+from tol_controller.node_main import run_node
 from tol_tracking.aruco import CorePose, MarkerTracker, load_camera
 from tol_tracking.images import EncodingError, grey_image
 
@@ -180,23 +178,7 @@ def pose_message(pose: CorePose, stamp, frame_id: str) -> PoseStamped:
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ArucoPoseNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except EndOfFrames as exc:
-        node.get_logger().info(str(exc))
-    except (ValueError, InvalidParameterTypeException) as exc:
-        print(f"aruco_pose_node: {exc}", flush=True)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node("aruco_pose_node", ArucoPoseNode, args, finished=(EndOfFrames,))
 
 
 if __name__ == "__main__":

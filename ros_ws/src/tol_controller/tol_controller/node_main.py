@@ -1,0 +1,57 @@
+"""How every node of the project runs: one ``run_node`` instead of a main() per node.
+
+    def main(args=None):
+        run_node("controller_node", ControllerNode, args, refused=(BodyError, ValueError))
+
+rclpy is initialised, the node made and spun until Ctrl-C or SIGTERM, and it is always shut
+down (its ``shutdown()`` first if it has one: relax the servos, stop threads) and destroyed.
+A ``refused`` error while the node is made (a bad parameter, robot or calibration file) prints
+one line, ``prog: message``, and exits 2; an ``unavailable`` one (hardware not there) exits 1.
+An error while spinning after the context was shut down by a signal (rclpy raises RCLError,
+context not valid, when a spin lands between the shutdown and its ExternalShutdownException) is
+a shutdown too; any other error is a bug and is raised. ``finished`` errors end the spin
+normally, logged (a video file that has no more frames).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+Errors = tuple[type[BaseException], ...]
+
+
+def run_node(prog: str, make: Callable[[], Node], args: Sequence[str] | None = None, *,
+             refused: Errors = (), unavailable: Errors = (), finished: Errors = (),
+             spin: Callable[[Node], None] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = make()
+        except (ValueError, InvalidParameterTypeException, *refused) as exc:
+            print(f"{prog}: {exc}", flush=True)
+            raise SystemExit(2) from None
+        except unavailable as exc:
+            print(f"{prog}: {exc}", flush=True)
+            raise SystemExit(1) from None
+        (spin or rclpy.spin)(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except finished as exc:
+        node.get_logger().info(str(exc))
+    except Exception:
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            stop = getattr(node, "shutdown", None)
+            if callable(stop):
+                stop()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
