@@ -26,6 +26,7 @@ from aruco_scene import (
 )
 from scipy.spatial.transform import Rotation
 
+from tol_controller.geometry import unit_quaternion
 from tol_controller.steering import yaw_from_quaternion
 from tol_tracking.aruco import (
     Camera,
@@ -33,7 +34,6 @@ from tol_tracking.aruco import (
     MarkerTracker,
     camera_from_dict,
     load_camera,
-    quaternion_from_matrix,
 )
 from tol_tracking.images import EncodingError, grey_image, image_fields
 from tol_tracking.marker_image import marker_png
@@ -298,7 +298,7 @@ def test_bad_tracker_settings_are_refused_naming_them(scene, kwargs, message):
 
 def test_quaternions_match_scipys():
     for r in Rotation.random(200, random_state=3):
-        q = np.array(quaternion_from_matrix(r.as_matrix()))
+        q = np.array(unit_quaternion(r.as_matrix()))
         want = r.as_quat()
         want = want if want[3] >= 0 else -want
         np.testing.assert_allclose(q, want, atol=1e-12)

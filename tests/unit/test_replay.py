@@ -14,8 +14,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from tol_controller.body import load_body, resolve_robot_file
-from tol_controller.geometry import layout, local_frame
-from tol_controller.markers import PathTrace, quaternion_of, robot_markers, target_marker
+from tol_controller.geometry import layout, local_frame, unit_quaternion
+from tol_controller.markers import PathTrace, robot_markers, target_marker
 from tol_controller.messages import stamp
 from tol_evolution.bag.reader import read_run
 from tol_evolution.cli import replay as replay_cli
@@ -114,13 +114,13 @@ def test_at_the_start_the_markers_are_the_layout_turned_to_the_start_heading():
         np.testing.assert_allclose(rot, spawn @ ref.rot, atol=1e-9)
 
 
-def test_quaternion_of_any_rotation_gives_that_rotation_back():
+def test_unit_quaternion_of_any_rotation_gives_that_rotation_back():
     rng = np.random.default_rng(0)
     for _ in range(200):
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
         rot = np.array(pb.getMatrixFromQuaternion(q.tolist())).reshape(3, 3)
-        back = np.array(pb.getMatrixFromQuaternion(list(quaternion_of(rot)))).reshape(3, 3)
+        back = np.array(pb.getMatrixFromQuaternion(list(unit_quaternion(rot)))).reshape(3, 3)
         np.testing.assert_allclose(back, rot, atol=1e-12)
 
 

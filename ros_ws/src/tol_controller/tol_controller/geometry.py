@@ -68,7 +68,8 @@ def rz(deg: float) -> np.ndarray:
 
 
 def quaternion(rot: np.ndarray) -> list[float]:
-    """xyzw quaternion of a rotation matrix (rotations here are multiples of 90 degrees)."""
+    """xyzw quaternion of a rotation matrix (Shepperd's method, stable for any rotation; not
+    renormalised: the simulator builds its robots from these exact values)."""
     m = rot
     tr = m[0, 0] + m[1, 1] + m[2, 2]
     if tr > 0:
@@ -84,6 +85,13 @@ def quaternion(rot: np.ndarray) -> list[float]:
         s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
         q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
     return [float(v) for v in q]
+
+
+def unit_quaternion(rot: np.ndarray) -> tuple[float, float, float, float]:
+    """``quaternion`` of any rotation matrix, normalised, with w >= 0 (messages, poses)."""
+    x, y, z, w = quaternion(np.asarray(rot, dtype=float))
+    n = math.sqrt(x * x + y * y + z * z + w * w) * (1.0 if w >= 0 else -1.0)
+    return (x / n, y / n, z / n, w / n)
 
 
 def face_offset(mtype: str, face: str) -> np.ndarray:

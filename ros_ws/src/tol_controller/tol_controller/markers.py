@@ -20,34 +20,13 @@ from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from tol_controller.geometry import COLOURS, Box
+from tol_controller.geometry import COLOURS, Box, unit_quaternion
 
 FRAME = "odom"
 ROBOT_NS = "robot"
 TARGET_NS = "target"
 TARGET_COLOUR = (0.1, 0.8, 0.2, 0.9)
 TARGET_RADIUS = 0.05   # m: the disc drawn at the target
-
-
-def quaternion_of(rot: np.ndarray) -> tuple[float, float, float, float]:
-    """xyzw unit quaternion of a rotation matrix (Shepperd's method: stable for any
-    rotation)."""
-    m = np.asarray(rot, dtype=float)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4)
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        q = (s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        q = ((m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s)
-    n = math.sqrt(sum(v * v for v in q))
-    return tuple(float(v / n) for v in q)
 
 
 def _colour(rgba: Sequence[float]) -> ColorRGBA:
@@ -67,7 +46,7 @@ def robot_markers(boxes: Iterable[tuple[Box, np.ndarray, np.ndarray]], stamp: Ti
         m.header.stamp, m.header.frame_id = stamp, frame
         m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in pos)
         (m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
-         m.pose.orientation.w) = quaternion_of(rot)
+         m.pose.orientation.w) = unit_quaternion(rot)
         m.scale.x, m.scale.y, m.scale.z = (float(2 * h) for h in box.half)
         m.color = _BOX_COLOURS[box.kind]
         out.markers.append(m)

@@ -32,6 +32,7 @@ import numpy as np
 import yaml
 
 from tol_controller.checks import fail, require_int, require_number
+from tol_controller.geometry import unit_quaternion
 
 #: Distortion models of a ROS camera_info file and their number of coefficients; OpenCV's
 #: own calibration files give 4, 5, 8, 12 or 14 coefficients of its rational model.
@@ -320,31 +321,11 @@ class MarkerTracker:
         centre = marker - rotation[:, 2] * (self.core_height / 2)
         heading = math.atan2(rotation[1, 0], rotation[0, 0])
         return CorePose(float(centre[0]), float(centre[1]), float(centre[2]), heading,
-                        quaternion_from_matrix(rotation), reference_age)
+                        unit_quaternion(rotation), reference_age)
 
     def _none(self, problem: str) -> None:
         self.problem = problem
         return None
-
-
-def quaternion_from_matrix(r: np.ndarray) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation matrix, w >= 0."""
-    trace = r[0, 0] + r[1, 1] + r[2, 2]
-    if trace > 0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        q = ((r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, s / 4)
-    else:
-        k = int(np.argmax([r[0, 0], r[1, 1], r[2, 2]]))
-        i, j = (k + 1) % 3, (k + 2) % 3
-        s = 2.0 * math.sqrt(max(1.0 + r[k, k] - r[i, i] - r[j, j], 1e-300))
-        q = [0.0, 0.0, 0.0, (r[j, i] - r[i, j]) / s]
-        q[k] = s / 4
-        q[i] = (r[i, k] + r[k, i]) / s
-        q[j] = (r[j, k] + r[k, j]) / s
-    x, y, z, w = q
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    sign = 1.0 if w >= 0 else -1.0
-    return (sign * x / n, sign * y / n, sign * z / n, sign * w / n)
 
 
 def _grey(image: np.ndarray) -> np.ndarray:
