@@ -248,13 +248,14 @@ def test_the_best_robot_of_each_method_is_filmed_toward_each_target(groups, tmp_
     import imageio.v3 as iio
 
     from tol_analysis.report import figure_block
-    from tol_analysis.videos import FPS, SIZE, best_of, best_robot_videos
+    from tol_analysis.runs import fittest
+    from tol_analysis.videos import FPS, SIZE, best_robot_videos
 
     fig = best_robot_videos(groups, tmp_path)
     assert [p.name for p in fig.files] == [f"best-{m}-target{k}.gif" for m in MODES
                                            for k in range(3)]
     for mode in MODES:
-        run, robot = best_of(groups[mode])
+        run, robot = fittest(groups[mode])[0]
         assert robot.fitness == max(x.fitness for r in groups[mode] for x in r.final_population())
         n = fig.numbers[mode]
         assert (n["seed"], n["robot"]) == (run.seed, robot.id)

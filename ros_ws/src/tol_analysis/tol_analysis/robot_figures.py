@@ -25,7 +25,7 @@ from tol_analysis.plotting import (
     plot_json,
     save_figure,
 )
-from tol_analysis.runs import Robot, RunData
+from tol_analysis.runs import Robot, RunData, fittest
 
 # --- 7: trajectories -----------------------------------------------------------------------
 
@@ -247,8 +247,7 @@ def best_robots_figure(groups: dict[str, list[RunData]], out_dir: Path,
     """Rendered pictures of the five fittest robots of the last generation, per method."""
     rows = {}
     for mode, runs in groups.items():
-        pool = [(r.seed, x) for r in runs for x in r.final_population()]
-        pool.sort(key=lambda sx: (-sx[1].fitness, sx[0], sx[1].id))
+        pool = [(run.seed, x) for run, x in fittest(runs)]
         if pool:
             rows[mode] = pool[:BEST_ROBOTS]
     if not rows:

@@ -137,6 +137,13 @@ class RunData:
         return sorted(self.final_population(), key=lambda r: (-r.fitness, r.id))[:n]
 
 
+def fittest(runs: Iterable[RunData]) -> list[tuple[RunData, Robot]]:
+    """The last generations of a method's runs pooled, fittest first (ties: lower seed, then
+    lower id), each robot with its run."""
+    pool = [(r, x) for r in runs for x in r.final_population()]
+    return sorted(pool, key=lambda rx: (-rx[1].fitness, rx[0].seed, rx[1].id))
+
+
 def _mean(values: Iterable[float]) -> float:
     v = [x for x in values if x is not None and math.isfinite(x)]
     return float(np.mean(v)) if v else float("nan")

@@ -14,20 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from tol_analysis.plotting import Figure, mode_label, ordered_groups, plot_json
-from tol_analysis.runs import RunData
+from tol_analysis.runs import RunData, fittest
 from tol_analysis.stat_tools import SHORT_LABELS
 
 FPS = 5.0
 SIZE = (320, 240)
-
-
-def best_of(runs: list[RunData]) -> tuple[RunData, Any] | None:
-    """The fittest robot of the last generation over all runs of a method (ties: lower seed,
-    then lower id), with its run."""
-    pool = [(r, x) for r in runs for x in r.final_population()]
-    if not pool:
-        return None
-    return min(pool, key=lambda rx: (-rx[1].fitness, rx[0].seed, rx[1].id))
 
 
 def best_robot_videos(groups: dict[str, list[RunData]], out_dir: Path, fps: float = FPS,
@@ -40,10 +31,10 @@ def best_robot_videos(groups: dict[str, list[RunData]], out_dir: Path, fps: floa
     files: list[Path] = []
     numbers: dict[str, Any] = {}
     for mode, runs in ordered_groups(groups).items():
-        found = best_of(runs)
-        if found is None:
+        pool = fittest(runs)
+        if not pool:
             continue
-        run, robot = found
+        run, robot = pool[0]
         records = read_run(run.path)
         directions = run.config.get("trial", {}).get("target_directions_deg", [])
         entries = []
