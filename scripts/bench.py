@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import gc
+import hashlib
 import heapq
 import itertools
 import math
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pybullet as pb
 from scipy.stats import spearmanr
 
 from tol_controller.body import brain_file_for, load_body, resolve_robot_file
@@ -27,7 +29,12 @@ from tol_controller.brain import Brain, load_brain
 from tol_controller.controller import ControllerSettings
 from tol_controller.cpg import CpgNetwork
 from tol_controller.steering import LEFT, RIGHT
-from tol_evolution.genome.decode import DEFAULT_GAIT_SCALE, GaitScale
+from tol_evolution.genome.decode import (
+    DEFAULT_GAIT_SCALE,
+    GaitScale,
+    decode_body,
+    initial_body_genome,
+)
 from tol_evolution.run.assessment import Batch, directions_and_targets, score_batch
 from tol_evolution.run.fitness import (
     TARGET_DIRECTIONS_DEG,
@@ -943,6 +950,58 @@ def video_bench(args) -> None:
     print(f"gif, mp4: encoding alone (save minus the overlays); videos in {out_dir}")
 
 
+def loop_bench(args) -> None:
+    """CPU per trial of the worker's loop on first-generation bodies (what an experiment runs),
+    the share spent inside PyBullet's step, and a digest of the paths: a change meant only to
+    speed the loop must leave the digest as it was."""
+    rng = np.random.default_rng(args.loop_seed)
+    scale = GaitScale.of(DEFAULT_GAIT_SCALE)
+    bodies = []
+    while len(bodies) < args.loop_bodies:
+        body = decode_body(initial_body_genome(rng))
+        if len(body.joints) >= 2:
+            bodies.append(body)
+    brains = [Brain.from_weights(b, rng.uniform(scale.low, scale.high, Brain.size_for(b)))
+              for b in bodies]
+    physics = PhysicsSettings(physics_rate=args.physics_rate,
+                              solver_iterations=args.solver_iterations)
+    runner = TrialRunner(physics)
+    targets = [target_point(d) for d in TARGET_DIRECTIONS_RAD]
+    step_cpu = [0.0]
+    bare_step = pb.stepSimulation
+
+    def timed_step(**kw) -> None:
+        t = time.process_time()
+        bare_step(**kw)
+        step_cpu[0] += time.process_time() - t
+
+    def once() -> tuple[float, str]:
+        digest = hashlib.sha256()
+        t0 = time.process_time()
+        for body, brain in zip(bodies, brains):
+            for target in targets:
+                digest.update(runner.run(body, brain, target, args.loop_duration).path.tobytes())
+        return time.process_time() - t0, digest.hexdigest()[:16]
+
+    once()  # warm-up: worlds built, caches filled
+    cpu = [once()[0] for _ in range(args.repeats)]
+    pb.stepSimulation = timed_step
+    try:
+        step_cpu[0] = 0.0
+        timed, digest = once()
+    finally:
+        pb.stepSimulation = bare_step
+    trials = len(bodies) * len(targets)
+    joints = statistics.mean(len(b.joints) for b in bodies)
+    print(f"{len(bodies)} first-generation bodies (seed {args.loop_seed}, mean {joints:.1f} "
+          f"hinges), {args.loop_duration:g} s trials toward 3 targets, "
+          f"{physics.physics_rate:g} Hz")
+    print(f"CPU per trial: median {statistics.median(cpu) / trials * 1000:.1f} ms over "
+          f"{args.repeats} repeats (min {min(cpu) / trials * 1000:.1f} ms)")
+    print(f"inside stepSimulation: {step_cpu[0] / timed:.1%} (timed pass)")
+    print(f"digest of the paths: {digest}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="Trial speed and physics-rate benchmarks")
     ap.add_argument("--robots", nargs="+", default=list(ROBOTS))
@@ -984,8 +1043,16 @@ def main() -> None:
                     help="time per frame of trial videos (tol_sim.video) at two sizes")
     ap.add_argument("--video-duration", type=float, default=10.0)
     ap.add_argument("--video-dir", default="/tmp/tol-bench-videos")
+    ap.add_argument("--loop", action="store_true",
+                    help="CPU per trial of the trial loop on first-generation bodies, the share "
+                         "inside PyBullet's step, and a digest of the paths")
+    ap.add_argument("--loop-bodies", type=int, default=12)
+    ap.add_argument("--loop-seed", type=int, default=5)
+    ap.add_argument("--loop-duration", type=float, default=30.0)
     args = ap.parse_args()
-    if args.video:
+    if args.loop:
+        loop_bench(args)
+    elif args.video:
         video_bench(args)
     elif args.hosts:
         hosts_bench(args)

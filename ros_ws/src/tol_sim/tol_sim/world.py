@@ -168,8 +168,11 @@ class World:
         self._servo_args = {"forces": [s.max_effort] * n,
                             "positionGains": [s.servo_tracking * s.dt] * n,
                             "velocityGains": [1.0] * n, "physicsClientId": c}
-        self._reference = np.zeros(len(self.joint_indices))
-        self.set_joint_targets(np.zeros(len(self.joint_indices)))
+        # The servo model's state and command as Python floats: _servo_update runs every servo
+        # period (half the physics steps at 240 Hz) on a handful of joints, where numpy's
+        # per-call overhead cost 15 % of a trial; float arithmetic gives the same IEEE results.
+        self._reference = [0.0] * n
+        self.set_joint_targets(np.zeros(n))
         self.steps = 0
 
     def _shape(self, index: int) -> tuple[int, int, np.ndarray, float]:
@@ -252,7 +255,7 @@ class World:
         them from the next servo update on."""
         s = self.settings
         self._command = np.clip(np.nan_to_num(np.asarray(positions, dtype=float)),
-                                -s.joint_limit, s.joint_limit)
+                                -s.joint_limit, s.joint_limit).tolist()
 
     def _servo_update(self) -> None:
         """One servo period T of the authors' first-order motor, rate-independent.
@@ -267,16 +270,19 @@ class World:
         if not self.joint_indices:
             return
         period = 1.0 / s.servo_rate
-        delta = (self._command - self._reference) * self._servo_decay
-        delta = np.clip(delta, -s.max_velocity * period, s.max_velocity * period)
-        # r over the period is a ramp: track its midpoint, with its slope as feedforward.
-        middle = self._reference + delta / 2
-        self._reference = self._reference + delta
+        cap = s.max_velocity * period
+        decay = self._servo_decay
+        reference, middle, velocity = self._reference, [], []
+        for i, (u, r) in enumerate(zip(self._command, reference)):
+            delta = min(max((u - r) * decay, -cap), cap)
+            # r over the period is a ramp: track its midpoint, with its slope as feedforward.
+            middle.append(r + delta / 2)
+            velocity.append(delta / period)
+            reference[i] = r + delta
         # PyBullet applies positionGain per step: the velocity it asks for is gain x error / dt
         # + the target velocity (velocityGain 1), hence servo_tracking x dt.
         pb.setJointMotorControlArray(self.robot, self.joint_indices, pb.POSITION_CONTROL,
-                                     targetPositions=middle.tolist(),
-                                     targetVelocities=(delta / period).tolist(),
+                                     targetPositions=middle, targetVelocities=velocity,
                                      **self._servo_args)
 
     def step(self, n: int = 1) -> None:
