@@ -113,6 +113,20 @@ def test_quick_preset_is_the_paper_scaled_down():
     assert cfg.learning.clip_initial is False
 
 
+def test_steer_preset_is_the_quick_preset_at_the_steer_scale():
+    cfg, quick = load_config("steer"), load_config("quick")
+    assert cfg.name == "steer"
+    assert (cfg.evolution.population, cfg.evolution.offspring,
+            cfg.evolution.generations) == (24, 12, 6)
+    assert (cfg.learning.population, cfg.learning.iterations) == (10, 5)
+    assert cfg.trials_per_run("evolution_only") == 96 * 3
+    assert cfg.trials_per_run("evolution_learning") == 96 * 60 * 3
+    # Only the sizes differ from the quick preset: the same trials, fitness, physics, genome.
+    assert cfg.trial == quick.trial and cfg.fitness == quick.fitness
+    assert cfg.physics == quick.physics and cfg.controller == quick.controller
+    assert cfg.genome == quick.genome
+
+
 def test_resolved_settings_hold_every_field():
     cfg = load_config("paper")
     assert set(cfg.physics) == set(PhysicsSettings.__dataclass_fields__)
@@ -121,7 +135,7 @@ def test_resolved_settings_hold_every_field():
 
 
 def test_config_to_dict_is_json_and_loads_back_equal():
-    for name in ("paper", "quick"):
+    for name in ("paper", "quick", "steer"):
         cfg = load_config(name)
         data = json.loads(json.dumps(config_to_dict(cfg)))
         assert data["evolution"]["population"] == cfg.evolution.population

@@ -33,7 +33,8 @@ from tol_evolution.run.evolution import RunError
 
 def parser(prog: str = "campaign") -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
-    ap.add_argument("--preset", default="quick", help="quick (default), paper or a YAML file")
+    ap.add_argument("--preset", default="quick",
+                    help="quick (default), steer, paper or a YAML file")
     ap.add_argument("--methods", nargs="+", default=list(MODES), choices=list(MODES),
                     help="methods to run (default: both)")
     ap.add_argument("--repetitions", type=int, default=5, help="seeds per method (5)")

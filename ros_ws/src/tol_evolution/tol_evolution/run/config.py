@@ -1,6 +1,7 @@
 """Experiment configuration: presets and YAML files, validated before any trial runs.
 
-A configuration is a preset (``paper``, ``quick``: the files in ``presets/``) or a YAML file.
+A configuration is a preset (``paper``, ``quick``, ``steer``: the files in ``presets/``) or a
+YAML file.
 A file may be partial: ``base: paper`` (the default) or ``base: quick`` names the preset it
 starts from, and every key it sets replaces the base's value (mappings merge key by key, lists
 are replaced whole). Every error names the offending key path, e.g.
@@ -53,7 +54,7 @@ if TYPE_CHECKING:
     from tol_sim.world import PhysicsSettings
 
 PRESETS_DIR = Path(__file__).parent / "presets"
-PRESETS: tuple[str, ...] = ("paper", "quick")
+PRESETS: tuple[str, ...] = ("paper", "quick", "steer")
 MODES: tuple[str, ...] = ("evolution_only", "evolution_learning")
 FUTURE_MODES: tuple[str, ...] = ("lamarckian",)
 CHOOSE_RULES: tuple[str, ...] = CHOICES
