@@ -21,7 +21,13 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
+from tol_evolution.run.config import (
+    PRESETS,
+    ConfigError,
+    ExperimentConfig,
+    load_config,
+    validate_mode,
+)
 from tol_evolution.run.evolution import EvolutionRun, RunError
 
 
@@ -37,7 +43,8 @@ def run_in_process(cfg: ExperimentConfig, mode: str, seed: int, out: str, resume
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="experiment", description=__doc__.split("\n")[0])
-    ap.add_argument("--preset", default="quick", help="quick, steer, paper or a YAML file")
+    ap.add_argument("--preset", default="quick",
+                    help=f"a preset ({', '.join(PRESETS)}; default quick) or a YAML file")
     ap.add_argument("--mode", required=True, help="evolution_only or evolution_learning")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2, help="sim_node workers to start")
