@@ -25,16 +25,15 @@ from datetime import datetime
 from pathlib import Path
 
 from tol_evolution.cli.executables import executable
-from tol_evolution.cli.experiment import command_errors, split_ros_args
+from tol_evolution.cli.experiment import PRESET_HELP, command_errors, split_ros_args
 from tol_evolution.run.campaign import Campaign
-from tol_evolution.run.config import MODES, PRESETS, ConfigError, load_config
+from tol_evolution.run.config import MODES, ConfigError, load_config
 from tol_evolution.run.evolution import RunError
 
 
 def parser(prog: str = "campaign") -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
-    ap.add_argument("--preset", default="quick",
-                    help=f"a preset ({', '.join(PRESETS)}; default quick) or a YAML file")
+    ap.add_argument("--preset", default="quick", help=PRESET_HELP)
     ap.add_argument("--methods", nargs="+", default=list(MODES), choices=list(MODES),
                     help="methods to run (default: both)")
     ap.add_argument("--repetitions", type=int, default=5, help="seeds per method (5)")

@@ -41,10 +41,12 @@ def run_in_process(cfg: ExperimentConfig, mode: str, seed: int, out: str, resume
     return EvolutionRun(cfg, mode, seed, out, backend, resume, log).run()
 
 
+PRESET_HELP = f"a preset ({', '.join(PRESETS)}; default quick) or a YAML file"
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="experiment", description=__doc__.split("\n")[0])
-    ap.add_argument("--preset", default="quick",
-                    help=f"a preset ({', '.join(PRESETS)}; default quick) or a YAML file")
+    ap.add_argument("--preset", default="quick", help=PRESET_HELP)
     ap.add_argument("--mode", required=True, help="evolution_only or evolution_learning")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2, help="sim_node workers to start")
