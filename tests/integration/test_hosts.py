@@ -35,7 +35,7 @@ def pool(hosts: Hosts, host: int, prefix: str, env: dict, tmp_path: Path):
     logs = tmp_path / f"pool-logs-{prefix.strip('/')}-{len(hosts.procs)}"
     proc = hosts.popen(host, [str(ROS2), "run", "tol_sim", "worker_pool", "--workers", "1",
                               "--prefix", prefix, "--log-dir", str(logs)], env,
-                       tmp_path / f"pool{host}.log")
+                       tmp_path / f"pool{host}-{len(hosts.procs)}.log")
     worker_log = logs / f"{prefix.strip('/')}_0.log"
     wait_for(f"{prefix}_0 to serve", lambda: worker_log.exists()
              and "trial worker ready" in worker_log.read_text(errors="replace"), 60)
@@ -62,7 +62,8 @@ def test_pools_on_two_hosts_are_found_and_a_host_that_drops_out_loses_no_trial(r
         camp = hosts.popen(2, [str(ROS2), "run", "tol_evolution", "campaign", "--preset",
                                str(preset), "--methods", "evolution_learning",
                                "--repetitions", "1", "--workers", "0", "--discover",
-                               "--out", str(out), "--no-analysis"], env, log)
+                               "--min-workers", "2", "--out", str(out), "--no-analysis"],
+                           env, log)
         bag = out / "evolution_learning-seed1" / "bag" / "bag_0.mcap"
         wait_for("the first trials", lambda: bag.exists() and bag.stat().st_size > 200, 120)
         assert "/host_a_0" in log.read_text() and "/host_b_0" in log.read_text()
@@ -104,7 +105,8 @@ def test_without_multicast_a_discovery_server_finds_the_hosts(ros_domain, tmp_pa
         pool(hosts, 0, "/host_a", env_ds, tmp_path)
         pool(hosts, 1, "/host_b", env_ds, tmp_path)
         out, log = tmp_path / "found", tmp_path / "found.log"
-        run = hosts.popen(2, [*experiment, "--out", str(out)],
+        # Discovery data through a server can take seconds to come in: wait for both hosts.
+        run = hosts.popen(2, [*experiment, "--min-workers", "2", "--out", str(out)],
                           {**env_ds, "ROS_SUPER_CLIENT": "TRUE"}, log)
         assert run.wait(timeout=300) == 0, log.read_text()[-3000:]
         text = log.read_text()

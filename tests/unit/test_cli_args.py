@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tol_evolution.cli import evaluate, experiment
+from tol_evolution.cli import campaign, evaluate, experiment
 from tol_sim.outcome import STATUS_UNSTABLE, TrialOutcome
 
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
@@ -50,6 +50,24 @@ def test_an_empty_preset_file_is_refused(tmp_path, capsys):
     argv = ["--preset", str(empty), "--mode", "evolution_only", "--out", str(tmp_path / "r")]
     assert exit_code(experiment.main, argv) == 2
     assert "empty; a config file sets at least one key" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("main", "options", "error"), [
+    (experiment.main, ["--workers", "-1"], "--workers must be >= 0"),
+    (experiment.main, ["--workers", "2", "--min-workers", "3"],
+     "--min-workers 3 is more than the 2 workers started here: add --discover"),
+    (campaign.main, ["--workers", "1", "--discover", "--min-workers", "-2"],
+     "--min-workers must be >= 0"),
+    (campaign.main, ["--workers", "0", "--discover", "--min-workers", "2", "--discover-wait",
+                     "nan"], "--discover-wait must be > 0 seconds"),
+])
+def test_a_worker_pool_that_cannot_be_is_refused_before_anything_starts(main, options, error,
+                                                                        tmp_path, capsys):
+    mode = ["--mode", "evolution_only"] if main is experiment.main else []
+    argv = ["--preset", TINY, *mode, *options, "--out", str(tmp_path / "run")]
+    assert exit_code(main, argv) == 2
+    assert error in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.parametrize("duration", ["1e307", "1e9", "-1", "nan"])

@@ -52,6 +52,12 @@ class FakeNode:
     def __init__(self):
         self.clients, self.destroyed, self.warnings = [], [], []
         self.subscriptions = {}
+        self.services: dict[str, float] = {}  # worker name -> when its service shows up
+
+    def get_service_names_and_types(self):
+        now = time.monotonic()
+        return [(f"{name}/run_trials", ["tol_msgs/srv/RunTrials"])
+                for name, since in self.services.items() if now >= since]
 
     def create_client(self, _type, name):
         self.clients.append(FakeClient(name))
@@ -120,6 +126,27 @@ def pool():
     workers.wait_ready(timeout=1.0)
     yield workers
     workers.close()
+
+
+def test_discovery_waits_for_min_workers_whose_services_show_up_late():
+    node = FakeNode()
+    now = time.monotonic()
+    node.services = {"/host_a_0": now, "/host_b_0": now + 0.6}  # b's data comes in late
+    quick = RosWorkers(node, spin=lambda node, t: time.sleep(t))
+    assert quick.discover(wait=0.1) == ["/host_a_0"]  # no minimum: the first scan is all
+    patient = RosWorkers(node, spin=lambda node, t: time.sleep(t))
+    assert patient.discover(wait=0.1, min_workers=2, timeout=5.0) == ["/host_a_0",
+                                                                       "/host_b_0"]
+    assert time.monotonic() - now < 3.0  # it stops waiting once both are found
+
+
+def test_discovery_short_of_min_workers_says_what_it_found():
+    node = FakeNode()
+    node.services = {"/host_a_0": 0.0}
+    pool = RosWorkers(node, spin=lambda node, t: time.sleep(t))
+    with pytest.raises(WorkerError, match=r"found 1 of the 3 workers asked for in 0.5 s of "
+                                          r"discovery: /host_a_0"):
+        pool.discover(wait=0.1, min_workers=3, timeout=0.5)
 
 
 def test_an_answer_becomes_the_outcomes_in_request_order(pool):

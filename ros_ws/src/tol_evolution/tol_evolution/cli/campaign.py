@@ -25,7 +25,13 @@ from datetime import datetime
 from pathlib import Path
 
 from tol_evolution.cli.executables import executable
-from tol_evolution.cli.experiment import PRESET_HELP, command_errors, split_ros_args
+from tol_evolution.cli.experiment import (
+    PRESET_HELP,
+    add_pool_options,
+    command_errors,
+    pool_spec,
+    split_ros_args,
+)
 from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import MODES, ConfigError, load_config
 from tol_evolution.run.evolution import RunError
@@ -42,6 +48,7 @@ def parser(prog: str = "campaign") -> argparse.ArgumentParser:
                          "discovered ones)")
     ap.add_argument("--discover", action="store_true",
                     help="also use the run_trials workers on the ROS graph (other hosts)")
+    add_pool_options(ap)
     ap.add_argument("--in-process", action="store_true",
                     help="run the trials in this process, without ROS (debugging)")
     ap.add_argument("--out", type=Path, default=None,
@@ -69,10 +76,9 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
     args = ap.parse_args(own)
     if args.repetitions < 1:
         ap.error("--repetitions must be >= 1")
-    if args.workers < 0:
-        ap.error("--workers must be >= 0")
     if args.workers == 0 and not (args.discover or args.in_process):
         ap.error("--workers 0 needs --discover (workers on other hosts)")
+    spec = pool_spec(ap, args)
     try:
         cfg = load_config(args.preset)
     except (ConfigError, FileNotFoundError, ValueError) as exc:
@@ -98,7 +104,7 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
         else:
             from tol_evolution.ros.evolution_node import campaign_over_ros
 
-            summary = campaign_over_ros(campaign, args.workers, args.discover, ros_args)
+            summary = campaign_over_ros(campaign, spec, ros_args)
         for r in summary["runs"]:
             print(f"  {r['name']:32} best fitness {r['best_fitness']:.4f}, "
                   f"{r['robots_built']} robots, {r['trials']} trials "

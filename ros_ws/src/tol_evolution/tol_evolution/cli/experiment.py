@@ -29,6 +29,7 @@ from tol_evolution.run.config import (
     validate_mode,
 )
 from tol_evolution.run.evolution import EvolutionRun, RunError
+from tol_evolution.run.pool import PoolSpec
 
 
 def run_in_process(cfg: ExperimentConfig, mode: str, seed: int, out: str, resume: bool,
@@ -51,11 +52,29 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2, help="sim_node workers to start")
     ap.add_argument("--discover", action="store_true", help="also use running workers")
+    add_pool_options(ap)
     ap.add_argument("--in-process", action="store_true",
                     help="run trials in this process, without ROS (debugging, benchmarks)")
     ap.add_argument("--out", required=True, help="run directory")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out")
     return ap
+
+
+def add_pool_options(ap: argparse.ArgumentParser) -> None:
+    """The options that say how many workers to wait for (see PoolSpec)."""
+    ap.add_argument("--min-workers", type=int, default=0, metavar="N",
+                    help="with --discover: start only once N workers serve (started ones "
+                         "included); later ones still join")
+    ap.add_argument("--discover-wait", type=float, default=60.0, metavar="S",
+                    help="how long to wait for --min-workers (default 60 s)")
+
+
+def pool_spec(ap: argparse.ArgumentParser, args: argparse.Namespace) -> PoolSpec:
+    """The PoolSpec of the parsed options; a wrong one exits through ``ap.error``."""
+    spec = PoolSpec(args.workers, args.discover, args.min_workers, args.discover_wait)
+    if problem := spec.problem():
+        ap.error(problem)
+    return spec
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
@@ -85,8 +104,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = parser()
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     args = ap.parse_args(own)
-    if args.workers < 0:
-        ap.error("--workers must be >= 0")
+    spec = pool_spec(ap, args)
     try:
         cfg = load_config(args.preset)
         validate_mode(args.mode)
@@ -99,8 +117,8 @@ def main(argv: list[str] | None = None) -> None:
         else:
             from tol_evolution.ros.evolution_node import run_over_ros
 
-            summary = run_over_ros(cfg, args.mode, args.seed, args.workers, args.out,
-                                   args.resume, args.discover, ros_args)
+            summary = run_over_ros(cfg, args.mode, args.seed, spec, args.out, args.resume,
+                                   ros_args)
     print(json.dumps(summary))
 
 

@@ -26,6 +26,7 @@ from tol_evolution.ros.workers import RosWorkers, WorkerError
 from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
 from tol_evolution.run.evolution import EvolutionRun, RunError
+from tol_evolution.run.pool import PoolSpec
 
 
 def worker_settings(cfg: ExperimentConfig) -> dict[str, Any]:
@@ -43,16 +44,17 @@ def worker_params(cfg: ExperimentConfig) -> list[str]:
 
 
 @contextmanager
-def worker_pool(node: Node, cfg: ExperimentConfig, workers: int, discover: bool, log_dir: str,
+def worker_pool(node: Node, cfg: ExperimentConfig, spec: PoolSpec, log_dir: str,
                 log: Callable[[str], None]) -> Iterator[RosWorkers]:
-    """Start ``workers`` sim_nodes (and find running ones with ``discover``), wait until they
-    serve, yield the pool, and stop the ones started here afterwards."""
+    """Start ``spec.workers`` sim_nodes (and find running ones with ``spec.discover``), wait
+    until they serve, yield the pool, and stop the ones started here afterwards."""
     pool = RosWorkers(node)
     try:
-        if workers:
-            pool.spawn(workers, worker_params(cfg), log_dir=log_dir)
-        if discover:
-            pool.discover(expected=worker_settings(cfg))
+        if spec.workers:
+            pool.spawn(spec.workers, worker_params(cfg), log_dir=log_dir)
+        if spec.discover:
+            pool.discover(expected=worker_settings(cfg), min_workers=spec.min_workers,
+                          timeout=spec.discover_wait)
         if not pool.workers:
             raise WorkerError("no workers: use --workers N to start some or --discover to find "
                               "running sim_node workers")
@@ -63,16 +65,14 @@ def worker_pool(node: Node, cfg: ExperimentConfig, workers: int, discover: bool,
         pool.close()
 
 
-def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, workers: int,
-                     out: str, resume: bool, discover: bool,
-                     log: Callable[[str], None]) -> dict:
+def run_with_workers(node: Node, cfg: ExperimentConfig, mode: str, seed: int, spec: PoolSpec,
+                     out: str, resume: bool, log: Callable[[str], None]) -> dict:
     """One run over a worker pool (see worker_pool); its directory is claimed first, so a
     second process on the same run is refused before it starts any worker."""
     run = EvolutionRun(cfg, mode, seed, out, None, resume, log)
     run.lock()
     try:
-        with worker_pool(node, cfg, workers, discover, os.path.join(out, "workers"),
-                         log) as pool:
+        with worker_pool(node, cfg, spec, os.path.join(out, "workers"), log) as pool:
             run.backend = pool
             return run.run()
     finally:
@@ -97,14 +97,13 @@ def ros_node(name: str, ros_args: list[str]) -> Iterator[Node]:
             rclpy.shutdown()
 
 
-def campaign_over_ros(campaign: Campaign, workers: int, discover: bool,
-                      ros_args: list[str]) -> dict:
+def campaign_over_ros(campaign: Campaign, spec: PoolSpec, ros_args: list[str]) -> dict:
     """`campaign` over one pool of sim_node workers, as a node named ``campaign``; every run
     directory is claimed before any worker starts."""
     campaign.claim()
     try:
         with ros_node("campaign", ros_args) as node, worker_pool(
-                node, campaign.cfg, workers, discover, str(campaign.out / "workers"),
+                node, campaign.cfg, spec, str(campaign.out / "workers"),
                 campaign.log) as pool:
             campaign.backend = pool
             return campaign.run()
@@ -112,11 +111,11 @@ def campaign_over_ros(campaign: Campaign, workers: int, discover: bool,
         campaign.release()
 
 
-def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, workers: int, out: str,
-                 resume: bool, discover: bool, ros_args: list[str]) -> dict:
+def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, spec: PoolSpec, out: str,
+                 resume: bool, ros_args: list[str]) -> dict:
     """`experiment` over ROS: a node named ``experiment`` for the length of the run."""
     with ros_node("experiment", ros_args) as node:
-        return run_with_workers(node, cfg, mode, seed, workers, out, resume, discover, print)
+        return run_with_workers(node, cfg, mode, seed, spec, out, resume, print)
 
 
 def node_main(args: list[str] | None = None) -> None:
@@ -125,15 +124,18 @@ def node_main(args: list[str] | None = None) -> None:
     node = rclpy.create_node("evolution_node")
     p = node.declare_parameter
     preset, mode = p("preset", "quick").value, p("mode", "evolution_learning").value
-    seed, workers = int(p("seed", 0).value), int(p("workers", 2).value)
-    out, resume = p("out", "").value, bool(p("resume", False).value)
-    discover = bool(p("discover", False).value)
+    seed, out = int(p("seed", 0).value), p("out", "").value
+    resume = bool(p("resume", False).value)
+    spec = PoolSpec(int(p("workers", 2).value), bool(p("discover", False).value),
+                    int(p("min_workers", 0).value), float(p("discover_wait", 60.0).value))
     try:
         if not out:
             raise RunError("parameter out (the run directory) is required")
+        if problem := spec.problem(lambda key: f"parameter {key}"):
+            raise RunError(problem)
         cfg = load_config(preset)
         validate_mode(mode)
-        summary = run_with_workers(node, cfg, mode, seed, workers, out, resume, discover,
+        summary = run_with_workers(node, cfg, mode, seed, spec, out, resume,
                                    node.get_logger().info)
         node.get_logger().info(f"done: {json.dumps(summary)}")
     except (RunError, WorkerError, ConfigError, ValueError, FileNotFoundError) as exc:

@@ -200,10 +200,17 @@ class RosWorkers:
         w.ready = False
 
     def discover(self, wait: float = 5.0, expected: dict[str, Any] | None = None,
-                 keep_looking: bool = True) -> list[str]:
+                 keep_looking: bool = True, min_workers: int = 0,
+                 timeout: float = 60.0) -> list[str]:
         """Add the RunTrials services on the graph as workers (not started here: other
         processes, other hosts), and with ``keep_looking`` keep adding those that appear
         later, while the run goes (checked every ``rediscover_every`` s in ``poll``).
+
+        Looks for ``wait`` s; with ``min_workers``, goes on looking until the pool (workers
+        started here included) has that many, and raises WorkerError after ``timeout`` s if it
+        has not: discovery data from other hosts can take seconds to arrive (more through a
+        discovery server), and a run started on the first host found would leave the others
+        idle until they join.
 
         ``expected`` (parameter name -> value: the run's physics and controller settings) is
         checked against each worker's own parameters before it is used: a worker simulating
@@ -211,14 +218,28 @@ class RosWorkers:
         setting. Returns the names of all workers."""
         self._expected = dict(expected or {})
         self._looking = keep_looking
-        end = time.monotonic() + wait
+        start = time.monotonic()
+        end = start + wait
         while time.monotonic() < end:
             self._spin(self.node, 0.1)
         self._scan()
-        end = time.monotonic() + max(wait, 5.0)
-        while self._checks and time.monotonic() < end:
+        checks_end, deadline = time.monotonic() + max(wait, 5.0), start + timeout
+        while True:
+            now = time.monotonic()
+            short = len(self.workers) < min_workers
+            if not ((self._checks and now < checks_end) or (short and now < deadline)):
+                break
+            if short and now - self._last_scan > 0.5:
+                self._scan()
+                checks_end = max(checks_end, now + 5.0)
             self._spin(self.node, 0.05)
             self._finish_checks()
+        if len(self.workers) < min_workers:
+            found = ", ".join(sorted(w.name for w in self.workers)) or "none"
+            left_out = (f"; left out: {', '.join(sorted(self._rejected))}"
+                        if self._rejected else "")
+            raise WorkerError(f"found {len(self.workers)} of the {min_workers} workers asked "
+                              f"for in {timeout:g} s of discovery: {found}{left_out}")
         return sorted(w.name for w in self.workers)
 
     def _scan(self) -> None:
