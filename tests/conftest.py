@@ -3,9 +3,18 @@
 from __future__ import annotations
 
 import pytest
+import support
 from support import EXAMPLES, domain_lock
 
 from tol_controller.body import Body, load_body, resolve_robot_file
+
+
+@pytest.fixture(scope="session", autouse=True)
+def node_logs(tmp_path_factory):
+    """The output of every node a test starts goes under pytest's temporary directory."""
+    support.LOG_DIR = tmp_path_factory.mktemp("node-logs")
+    yield support.LOG_DIR
+    support.LOG_DIR = None
 
 
 @pytest.fixture(params=EXAMPLES)

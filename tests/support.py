@@ -16,6 +16,10 @@ from tol_controller.brain import Brain
 
 EXAMPLES = ("spider", "snake", "gecko", "lizard")
 
+# Where the processes the tests start write their output (tests/integration/rosproc.py): set to
+# a pytest temporary directory by conftest.py (kept for the last 3 runs, not piling up in /tmp).
+LOG_DIR: Path | None = None
+
 
 # Builders of description trees, for tests that draw bodies by hand.
 def core(**children):

@@ -16,6 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import rclpy
+import support
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -53,7 +54,7 @@ class NodeProcess:
 
     def __init__(self, domain: int, pkg: str, exe: str, *args: str) -> None:
         self.log = tempfile.NamedTemporaryFile(  # noqa: SIM115 - output() reads it to the end
-            "w+", prefix=f"{exe}-", suffix=".log", delete=False)
+            "w+", prefix=f"{exe}-", suffix=".log", delete=False, dir=support.LOG_DIR)
         self.proc = subprocess.Popen([str(ROS2), "run", pkg, exe, *args], env=ros_env(domain),
                                      stdout=self.log, stderr=subprocess.STDOUT,
                                      start_new_session=True)
