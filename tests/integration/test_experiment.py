@@ -140,6 +140,24 @@ def test_evolution_only_run_assesses_each_inherited_brain_once(ros_domain, tmp_p
     assert essence(node_out) == essence(out)
 
 
+@pytest.mark.parametrize(("params", "error"), [
+    (["seed:=1.5"], "Trying to set parameter 'seed' to '1.5' of type 'DOUBLE', expecting type "
+                    "'INTEGER'"),
+    (["discover_wait:=soon"], "parameter discover_wait must be a number, got 'soon'"),
+    (["workers:=1", "min_workers:=3"], "parameter min_workers 3 is more than the 1 workers "
+                                       "started here: add parameter discover"),
+])
+def test_evolution_node_refuses_a_bad_parameter_in_one_line(ros_domain, tmp_path, params, error):
+    out = tmp_path / "run"
+    node = subprocess.run([str(ROS2), "run", "tol_evolution", "evolution_node", "--ros-args",
+                           "-p", f"preset:={TINY}", "-p", f"out:={out}",
+                           *[a for p in params for a in ("-p", p)]],
+                          env=ros_env(ros_domain), capture_output=True, text=True, timeout=120)
+    assert node.returncode == 2, node.stderr[-2000:]
+    assert error in node.stderr and "Traceback" not in node.stderr, node.stderr[-2000:]
+    assert not out.exists()
+
+
 def _children(pid: int) -> list[int]:
     kids = []
     for p in Path("/proc").iterdir():

@@ -19,6 +19,8 @@ from contextlib import contextmanager
 from typing import Any
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -123,12 +125,15 @@ def node_main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = rclpy.create_node("evolution_node")
     p = node.declare_parameter
-    preset, mode = p("preset", "quick").value, p("mode", "evolution_learning").value
-    seed, out = int(p("seed", 0).value), p("out", "").value
-    resume = bool(p("resume", False).value)
-    spec = PoolSpec(int(p("workers", 2).value), bool(p("discover", False).value),
-                    int(p("min_workers", 0).value), float(p("discover_wait", 60.0).value))
     try:
+        preset, mode = p("preset", "quick").value, p("mode", "evolution_learning").value
+        seed, out = int(p("seed", 0).value), p("out", "").value
+        resume = bool(p("resume", False).value)
+        wait = p("discover_wait", 60.0, ParameterDescriptor(dynamic_typing=True)).value
+        if isinstance(wait, bool) or not isinstance(wait, (int, float)):
+            raise RunError(f"parameter discover_wait must be a number, got {wait!r}")
+        spec = PoolSpec(int(p("workers", 2).value), bool(p("discover", False).value),
+                        int(p("min_workers", 0).value), float(wait))
         if not out:
             raise RunError("parameter out (the run directory) is required")
         if problem := spec.problem(lambda key: f"parameter {key}"):
@@ -138,7 +143,8 @@ def node_main(args: list[str] | None = None) -> None:
         summary = run_with_workers(node, cfg, mode, seed, spec, out, resume,
                                    node.get_logger().info)
         node.get_logger().info(f"done: {json.dumps(summary)}")
-    except (RunError, WorkerError, ConfigError, ValueError, FileNotFoundError) as exc:
+    except (RunError, WorkerError, ConfigError, ValueError, FileNotFoundError,
+            InvalidParameterTypeException) as exc:
         node.get_logger().error(str(exc))
         raise SystemExit(2) from None
     except (KeyboardInterrupt, ExternalShutdownException):
