@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from test_stats import EL, EO, learning_runs, make_run, rising, sized
+from test_stats import EL, EO, learning_runs, make_run, rising, sized, straight_path
 
 from tol_analysis import report, stats
 from tol_analysis.runs import DESCRIPTORS
@@ -231,3 +231,17 @@ def test_series_with_different_index_values_get_one_table_each():
                                     EL: {"generation": [0, 1], "max": [0.3, 0.4]}})
     assert [ln for ln in shared if ln.startswith("| ")][:3] == [
         "| generation | EO.max | E+L.max |", "| 0 | 0.1 | 0.3 |", "| 1 | 0.2 | 0.4 |"]
+
+
+def test_the_best_robot_table_names_the_fittest_steerer_and_its_rank():
+    import math
+
+    run = make_run(EL)
+    ranked = sorted(run.robots.values(), key=lambda x: (-x.fitness, x.id))
+    for rank, robot in enumerate(ranked):
+        robot.best_trials = [(math.radians(d), straight_path(d if rank == 1 else 0.0, 0.5))
+                             for d in (0.0, 120.0, 240.0)]
+    text = "\n".join(report.claims_section(stats.research_questions({EL: [run]})))
+    row = next(line for line in text.splitlines() if line.startswith("| E"))
+    assert row.endswith(f"| no | 1 of {len(ranked)} | robot {ranked[1].id} (#2, "
+                        f"{stats.fmt(ranked[1].fitness)}) |"), row

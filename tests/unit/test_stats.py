@@ -387,6 +387,25 @@ def test_best_robots_report_speed_and_progress_toward_each_target():
     assert rows[EL]["directions_deg"] == pytest.approx([0.0, 120.0, 240.0])
 
 
+def test_beside_the_best_robot_the_fittest_steerer_of_the_run_and_its_rank():
+    run = make_run(EL)  # 4 + 3 x 2 robots; the best final robot is the fittest of all
+    ranked = sorted(run.robots.values(), key=lambda x: (-x.fitness, x.id))
+    one_way = {d: straight_path(0.0, 1.0) for d in (0.0, 120.0, 240.0)}
+    steering = {d: straight_path(d, 0.5) for d in (0.0, 120.0, 240.0)}
+    for rank, robot in enumerate(ranked):
+        robot.best_trials = [(math.radians(d), p) for d, p in
+                             (steering if rank in (2, 5) else one_way).items()]
+    [row] = stats.best_robots({EL: [run]})
+    assert row["robot"] == ranked[0].id and row["steers"] is False
+    assert (row["robots"], row["robots_steering"]) == (len(ranked), 2)
+    assert row["best_steerer"] == {"robot": ranked[2].id, "fitness": ranked[2].fitness,
+                                   "rank": 3}
+    for robot in ranked:
+        robot.best_trials = [(math.radians(d), p) for d, p in one_way.items()]
+    [row] = stats.best_robots({EL: [run]})
+    assert row["robots_steering"] == 0 and row["best_steerer"] is None
+
+
 def test_the_trajectory_claim_holds_when_eo_travels_far_and_el_efficiently():
     straight = {d: straight_path(0.0, 1.0) for d in (0.0, 120.0, 240.0)}
     steering = {d: straight_path(d, 0.5) for d in (0.0, 120.0, 240.0)}

@@ -57,9 +57,26 @@ def steerable_bodies(groups: dict[str, list[RunData]]) -> dict:
     return out
 
 
+def _scores(rb: Robot, params: FitnessParams) -> list:
+    """The fitness terms of a robot's best brain toward each of its targets (trials that did
+    not run are left out)."""
+    return [score_path(path[:, 1:3], direction, params) for direction, path in rb.best_trials
+            if len(path) >= 2 and path[-1, 0] > 0]
+
+
+def steers(rb: Robot, params: FitnessParams) -> bool:
+    """Whether a robot's best brain makes progress (beta > 0) toward every target."""
+    scores = _scores(rb, params)
+    return bool(scores) and len(scores) == len(rb.best_trials) and all(
+        sc.beta > 0 for sc in scores)
+
+
 def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
     """Per run, its best robot (fittest of the last generation): fitness, speed (cm/s) and its
-    progress beta toward each target. It steers when beta > 0 toward every target."""
+    progress beta toward each target. It steers when beta > 0 toward every target. Beside it,
+    how many of the run's robots steer and the fittest of them (``best_steerer``: its id,
+    fitness and rank by fitness among all the run's robots, 1 = fittest; None if none steers):
+    at small scale whether the best robot steers can turn on one robot near the top."""
     out = []
     for mode in ordered_modes(groups):
         for r in used_runs(groups[mode]):
@@ -76,12 +93,19 @@ def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
                 disp.append(score.gamma)
                 speeds.append(100.0 * score.gamma / path[-1, 0])
             left, right = lateral_hinges(rb)
+            ranked = sorted((x for x in r.robots.values() if x.best_trials),
+                            key=lambda x: (-x.fitness, x.id))
+            steering = [(k, x) for k, x in enumerate(ranked, 1) if steers(x, params)]
+            top = steering[0] if steering else None
             out.append({"mode": mode, "seed": r.seed, "robot": rb.id, "fitness": rb.fitness,
                         "hinges_left": left, "hinges_right": right,
                         "directions_deg": [math.degrees(d) for d, _ in rb.best_trials],
                         "beta": betas, "displacement": mean_or_none(disp),
                         "speed_cm_s": mean_or_none(speeds),
-                        "steers": bool(betas) and all(b > 0 for b in betas)})
+                        "steers": bool(betas) and all(b > 0 for b in betas),
+                        "robots": len(ranked), "robots_steering": len(steering),
+                        "best_steerer": None if top is None else {
+                            "robot": top[1].id, "fitness": top[1].fitness, "rank": top[0]}})
     return out
 
 

@@ -276,6 +276,13 @@ def data_section(groups: dict[str, list[RunData]], stats: dict) -> list[str]:
     return [*out, ""]
 
 
+def _steerer(best: dict) -> str:
+    top = best.get("best_steerer")
+    if top is None:
+        return "none"
+    return f"robot {top['robot']} (#{top['rank']}, {fmt(top['fitness'])})"
+
+
 def claims_section(stats: dict) -> list[str]:
     """The paper's claims against these runs, then each run's best robot: does it steer?"""
     c = stats["claims"]
@@ -294,12 +301,16 @@ def claims_section(stats: dict) -> list[str]:
                 "Progress beta toward each target of the best robot of the last generation "
                 "(its best brain); it steers when beta > 0 toward every target. Speed = "
                 "displacement / trial time, mean over the targets. Hinges L/R: hinges left and "
-                "right of the forward axis, the joints the steering policy slows to turn.", "",
+                "right of the forward axis, the joints the steering policy slows to turn. "
+                "Robots steering: of all the run's robots, those whose best brain steers; the "
+                "best steerer is the fittest of them, with its rank by fitness among the run's "
+                "robots (1 = the fittest).", "",
                 *table(["Method", "Seed", "Robot", "Fitness", "Speed (cm/s)", "Hinges L/R",
-                        *heads, "Steers?"],
+                        *heads, "Steers?", "Robots steering", "Best steerer (rank, fitness)"],
                        [[_label(b["mode"]), b["seed"], b["robot"], b["fitness"],
                          b["speed_cm_s"], f"{b['hinges_left']}/{b['hinges_right']}",
-                         *b["beta"], "yes" if b["steers"] else "no"]
+                         *b["beta"], "yes" if b["steers"] else "no",
+                         f"{b['robots_steering']} of {b['robots']}", _steerer(b)]
                         for b in bests]), ""]
     steerable = stats.get("steerable_bodies", {})
     if steerable:
