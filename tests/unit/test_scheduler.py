@@ -24,7 +24,7 @@ from tol_evolution.run.assessment import (
     score_batch,
 )
 from tol_evolution.run.fitness import FitnessParams, score_path, target_point
-from tol_evolution.run.scheduler import InProcessBackend, Scheduler
+from tol_evolution.run.scheduler import InProcessBackend, Progress, Scheduler
 from tol_sim.outcome import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
 from tol_sim.trial import TrialRunner
 
@@ -413,3 +413,11 @@ def test_in_process_backend_runs_a_batch_brain_major_and_tags_its_worker():
     assert not np.array_equal(outs[0].path, outs[2].path)  # two brains, two gaits
     scores = score_batch(batch, outs, PARAMS)
     assert [s.candidate for s in scores] == [0, 0, 1, 1]
+
+
+def test_the_progress_line_says_when_no_robot_has_a_score_yet():
+    early = Progress(generation=0, trials_done=30, trials_total=3240)
+    assert "no robot scored yet" in early.line() and "nan" not in early.line()
+    later = Progress(generation=2, trials_done=1638, trials_total=3240, best=0.0333, mean=0.0097)
+    assert "gen 2: trials 1638/3240 (" in later.line()
+    assert "best 0.0333, mean 0.0097, ETA" in later.line()
