@@ -1,8 +1,9 @@
 # Steer preset: the quick preset at the scale where evolution finds bodies the paper's steering
 # policy can turn and learning steers them (issue 7; docs/analysis.md, "The steer scale").
-# About 5x the quick preset's trials per Evolution + Learning run: some 30 minutes per run on
-# 2 cores, so a campaign of 5 seeds of both methods takes about 2.5 hours on one 2-core machine,
-# or spread it over more hosts (README, "Running on several machines").
+# About 5x the quick preset's trials per Evolution + Learning run: 30-60 minutes per run on
+# 2 cores (4-7 trials/s, as this VM's speed varied), so a campaign of 5 seeds of both methods
+# takes 2.5-5 hours on one 2-core machine, or spread it over more hosts (README, "Running on
+# several machines").
 #
 # Trials per run: robots built = 24 + 6 x 12 = 96
 #   evolution_only:      96 robots x 3 targets                                =    288 trials
