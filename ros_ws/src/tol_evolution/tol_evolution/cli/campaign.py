@@ -1,8 +1,9 @@
 """Run a whole campaign -- every method x repetition -- over one pool of workers, then analyse.
 
     ros2 run tol_evolution campaign --preset quick --repetitions 5 --out runs/c1
-    ros2 run tol_evolution campaign --preset paper --methods evolution_learning \
-        --repetitions 10 --workers 0 --discover --out runs/paper    # workers on other hosts
+    ros2 run tol_evolution campaign --preset paper --methods evolution_learning \\
+        --repetitions 10 --workers 0 --discover --min-workers 64 \\
+        --out runs/paper                                            # workers on other hosts
     ros2 run tol_evolution campaign ... --out runs/c1               # again: resumes
 
 Every run (``OUT/<method>-seed<k>``, seeds 1..N) runs at once over the shared workers, so none

@@ -6,8 +6,9 @@
 
 Both run the same experiment (tol_evolution.run.evolution.EvolutionRun) over a pool of
 ``sim_node`` workers (tol_evolution.ros.workers): spawned here (``workers``) and/or found on the
-ROS graph (``discover``: other machines of the same ROS domain included). See
-tol_evolution.cli.experiment for the command line.
+ROS graph (``discover``: other machines of the same ROS domain included; ``min_workers``: wait
+up to ``discover_wait`` s until that many serve). See tol_evolution.cli.experiment for the
+command line.
 """
 
 from __future__ import annotations
