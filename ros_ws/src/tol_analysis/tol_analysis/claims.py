@@ -57,18 +57,18 @@ def steerable_bodies(groups: dict[str, list[RunData]]) -> dict:
     return out
 
 
-def _scores(rb: Robot, params: FitnessParams) -> list:
-    """The fitness terms of a robot's best brain toward each of its targets (trials that did
-    not run are left out)."""
-    return [score_path(path[:, 1:3], direction, params) for direction, path in rb.best_trials
-            if len(path) >= 2 and path[-1, 0] > 0]
+def _scored(rb: Robot, params: FitnessParams) -> list:
+    """(fitness terms, trial time) of a robot's best brain toward each of its targets; trials
+    that did not run are left out."""
+    return [(score_path(path[:, 1:3], direction, params), path[-1, 0])
+            for direction, path in rb.best_trials if len(path) >= 2 and path[-1, 0] > 0]
 
 
 def steers(rb: Robot, params: FitnessParams) -> bool:
-    """Whether a robot's best brain makes progress (beta > 0) toward every target."""
-    scores = _scores(rb, params)
-    return bool(scores) and len(scores) == len(rb.best_trials) and all(
-        sc.beta > 0 for sc in scores)
+    """Whether a robot's best brain makes progress (beta > 0) toward every target (a target
+    whose trial did not run counts as no progress)."""
+    scored = _scored(rb, params)
+    return 0 < len(scored) == len(rb.best_trials) and all(sc.beta > 0 for sc, _ in scored)
 
 
 def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
@@ -84,14 +84,7 @@ def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
             if not best:
                 continue
             rb, params = best[0], _fitness_params(r)
-            betas, disp, speeds = [], [], []
-            for direction, path in rb.best_trials:
-                if len(path) < 2 or not path[-1, 0] > 0:
-                    continue
-                score = score_path(path[:, 1:3], direction, params)
-                betas.append(score.beta)
-                disp.append(score.gamma)
-                speeds.append(100.0 * score.gamma / path[-1, 0])
+            scored = _scored(rb, params)
             left, right = lateral_hinges(rb)
             ranked = sorted((x for x in r.robots.values() if x.best_trials),
                             key=lambda x: (-x.fitness, x.id))
@@ -100,9 +93,10 @@ def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
             out.append({"mode": mode, "seed": r.seed, "robot": rb.id, "fitness": rb.fitness,
                         "hinges_left": left, "hinges_right": right,
                         "directions_deg": [math.degrees(d) for d, _ in rb.best_trials],
-                        "beta": betas, "displacement": mean_or_none(disp),
-                        "speed_cm_s": mean_or_none(speeds),
-                        "steers": bool(betas) and all(b > 0 for b in betas),
+                        "beta": [sc.beta for sc, _ in scored],
+                        "displacement": mean_or_none([sc.gamma for sc, _ in scored]),
+                        "speed_cm_s": mean_or_none([100.0 * sc.gamma / t for sc, t in scored]),
+                        "steers": steers(rb, params),
                         "robots": len(ranked), "robots_steering": len(steering),
                         "best_steerer": None if top is None else {
                             "robot": top[1].id, "fitness": top[1].fitness, "rank": top[0]}})
