@@ -84,7 +84,7 @@ class Progress:
         eta = left / rate if rate > 0 else float("inf")
         eta_s = f"{eta / 60:.1f} min" if math.isfinite(eta) else "?"
         scores = (f"best {self.best:.4f}, mean {self.mean:.4f}" if math.isfinite(self.best)
-                  else "no robot scored yet")  # a learning generation 0, before its first
+                  else "no robot scored yet")  # no generation has finished yet
         return (f"gen {self.generation}: trials {self.trials_done}/{self.trials_total} "
                 f"({rate:.1f}/s), {scores}, ETA {eta_s}")
 
