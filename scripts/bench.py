@@ -421,6 +421,10 @@ class FakeWorkers:
     and returns the due ones. A worker goes on with its next queued request whether or not the
     orchestrator has polled, so a worker idles only when the orchestrator left its queue empty.
 
+    ``by_brain``: a trial's path is chosen by its brain's weights and target, not at random, so
+    a run's results do not depend on timing (as with real workers) and the same run over two
+    backends does the same trials.
+
     ``ros_answers``: each answer is also a serialised RunTrials response, deserialised and
     turned into outcomes with RosWorkers' outcomes_from in ``poll`` -- the part of RosWorkers'
     work that runs in the orchestrator's process and grows with the trials (counted as the
@@ -429,7 +433,7 @@ class FakeWorkers:
     CPU time, to subtract from the orchestrator's)."""
 
     def __init__(self, workers: int, trial_time: float, jitter: float = 0.25, depth: int = 2,
-                 seed: int = 0, ros_answers: bool = False) -> None:
+                 seed: int = 0, ros_answers: bool = False, by_brain: bool = False) -> None:
         self.workers, self.depth = workers, depth
         self.trial_time, self.jitter = trial_time, jitter
         self.names = [f"/fake_{k}" for k in range(workers)]
@@ -445,6 +449,7 @@ class FakeWorkers:
         self._paths = {DURATION: synthetic_paths(64, DURATION)}
         self._answers: dict[tuple, list[bytes]] = {}
         self.ros_answers = ros_answers
+        self.by_brain = by_brain
         self.spans: list[tuple[float, float, int]] = []
         self.lag = 0.0
         self.cpu = 0.0
@@ -477,7 +482,11 @@ class FakeWorkers:
         paths = self._paths.get(batch.duration)
         if paths is None:
             paths = self._paths[batch.duration] = synthetic_paths(64, batch.duration)
-        picks = self._rng.integers(len(paths), size=batch.size)
+        if self.by_brain:
+            picks = [brain_pick(brain, t, len(paths)) for brain in batch.brains
+                     for t in range(len(batch.targets))]
+        else:
+            picks = self._rng.integers(len(paths), size=batch.size)
         n_t = len(batch.targets)
         return [TrialOutcome(paths[picks[k]], batch.targets[k % n_t], sim_time=batch.duration,
                              wall_time=float(times[k]), extras={"worker": worker})
@@ -546,6 +555,13 @@ class FakeWorkers:
             if count >= fraction * total:
                 return end
         return math.inf
+
+
+def brain_pick(brain: Brain, target: int, count: int) -> int:
+    """A path index in [0, count) that depends only on the brain's weights and the target."""
+    digest = hashlib.blake2b(brain.internal.tobytes() + brain.coupling.tobytes()
+                             + bytes([target]), digest_size=8).digest()
+    return int.from_bytes(digest, "little") % count
 
 
 def ros_answer(outcomes: list[TrialOutcome]) -> bytes:
@@ -902,6 +918,73 @@ def scheduler_bench(args) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def gain_trial_time(workers: int, floor: float, demand: float) -> float:
+    """The fake trial time at ``workers``: ``floor`` s, or longer where the workers would ask
+    the orchestrator for more than ``demand`` trials/s (its ~830 trials/s must not be the
+    bottleneck measured)."""
+    return max(floor, workers / demand)
+
+
+def campaign_gain(args) -> None:
+    """Issue 9's campaign target where a campaign matters: the main job (both methods x
+    ``--repetitions`` seeds of ``--preset``) run one run after another (as the main job did
+    before the campaign, each run over its own workers) and as one campaign, over W fake
+    workers (see FakeWorkers; trials chosen by brain, so both do the same trials)."""
+    import shutil
+    import tempfile
+
+    from tol_evolution.run.campaign import Campaign
+    from tol_evolution.run.config import load_config
+    from tol_evolution.run.evolution import EvolutionRun
+
+    cfg = load_config(args.preset)
+    modes = ["evolution_only", "evolution_learning"]
+    seeds = list(range(1, args.repetitions + 1))
+    print(f"campaign gain: {args.preset} preset, {' + '.join(modes)} x seeds "
+          f"{seeds[0]}-{seeds[-1]}, {cfg.trial.duration:g} s trials; fake workers "
+          f"({args.depth} requests each, log-normal jitter sigma {args.jitter:g}); a trial takes "
+          f"max({args.gain_trial_time:g} s, W / {args.gain_demand:g}/s); no start-up cost per "
+          f"run (the real sequential main job started each run's workers anew)")
+    print("sequential = each run alone over its own W workers, one after another; campaign = "
+          "all runs at once over one pool of W; util = worker-seconds of trials / (W x wall)")
+    print(f"{'workers':>7} {'trial s':>7} {'trials':>7} {'seq s':>7} {'seq util':>8} "
+          f"{'camp s':>7} {'camp util':>9} {'time saved':>10} {'same runs':>9}", flush=True)
+    tmp = Path(tempfile.mkdtemp(prefix="tol-bench-gain-"))
+    try:
+        for w in args.workers:
+            tt = gain_trial_time(w, args.gain_trial_time, args.gain_demand)
+            seq_busy, seq_wall, seq_best = 0.0, 0.0, {}
+            for mode in modes:
+                for seed in seeds:
+                    backend = FakeWorkers(w, tt, args.jitter, args.depth, seed=seed,
+                                          by_brain=True)
+                    out = tmp / f"seq-{w}-{mode}-{seed}"
+                    t0 = time.monotonic()
+                    summary = EvolutionRun(cfg, mode, seed, out, backend,
+                                           log=lambda _: None).run()
+                    t1 = time.monotonic()
+                    seq_wall += t1 - t0
+                    seq_busy += backend.busy_between(t0, t1)
+                    seq_best[f"{mode}-seed{seed}"] = (summary["trials"], summary["best_fitness"])
+                    shutil.rmtree(out, ignore_errors=True)
+            backend = FakeWorkers(w, tt, args.jitter, args.depth, seed=0, by_brain=True)
+            out = tmp / f"campaign-{w}"
+            t0 = time.monotonic()
+            summary = Campaign(cfg, modes, len(seeds), out, backend, log=lambda _: None).run()
+            t1 = time.monotonic()
+            camp_best = {r["name"]: (r["trials"], r["best_fitness"]) for r in summary["runs"]}
+            shutil.rmtree(out, ignore_errors=True)
+            trials = sum(n for n, _ in seq_best.values())
+            camp_wall = t1 - t0
+            same = "yes" if camp_best == seq_best else "NO"
+            print(f"{w:7d} {tt:7.3f} {trials:7d} {seq_wall:7.1f} "
+                  f"{seq_busy / (w * seq_wall):8.1%} {camp_wall:7.1f} "
+                  f"{backend.busy_between(t0, t1) / (w * camp_wall):9.1%} "
+                  f"{1 - camp_wall / seq_wall:10.1%} {same:>9}", flush=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def video_bench(args) -> None:
     """Wall time per video frame (render, overlays, encoding) and stored bytes per frame; the
     filmed trial's path must equal the unfilmed one (with and without visual shapes)."""
@@ -1023,14 +1106,22 @@ def main() -> None:
     ap.add_argument("--repeats-hosts", type=int, default=3)
     ap.add_argument("--scheduler", action="store_true",
                     help="Scheduler, scoring and recording at 64-256 fake workers; the recorder")
-    ap.add_argument("--workers", type=int, nargs="+", default=[64, 128, 256],
-                    help="--scheduler: worker counts")
+    ap.add_argument("--workers", type=int, nargs="+", default=None,
+                    help="worker counts: --scheduler (default 64 128 256), --campaign-gain "
+                         "(default 2 4 8 16 64)")
     ap.add_argument("--speedup", type=float, default=FAKE_SPEEDUP,
                     help="--scheduler: real-time factor of a fake 50 s trial")
     ap.add_argument("--jitter", type=float, default=0.25,
                     help="--scheduler: sigma of the log-normal trial-time jitter")
     ap.add_argument("--depth", type=int, default=2,
                     help="--scheduler: requests in flight per worker (RosWorkers: 2)")
+    ap.add_argument("--campaign-gain", action="store_true",
+                    help="the main job one run after another vs as one campaign, over fake "
+                         "workers (--workers, default here 2 4 8 16 64; --preset, default quick)")
+    ap.add_argument("--repetitions", type=int, default=5)
+    ap.add_argument("--gain-trial-time", type=float, default=0.02,
+                    help="--campaign-gain: a fake trial's seconds (at least W / --gain-demand)")
+    ap.add_argument("--gain-demand", type=float, default=400.0)
     ap.add_argument("--learn-population", type=int, default=10)
     ap.add_argument("--learn-iterations", type=int, default=2)
     ap.add_argument("--records", type=int, default=3000,
@@ -1050,6 +1141,8 @@ def main() -> None:
     ap.add_argument("--loop-seed", type=int, default=5)
     ap.add_argument("--loop-duration", type=float, default=30.0)
     args = ap.parse_args()
+    if args.workers is None:
+        args.workers = [2, 4, 8, 16, 64] if args.campaign_gain else [64, 128, 256]
     if args.loop:
         loop_bench(args)
     elif args.video:
@@ -1058,6 +1151,8 @@ def main() -> None:
         hosts_bench(args)
     elif args.scheduler:
         scheduler_bench(args)
+    elif args.campaign_gain:
+        campaign_gain(args)
     elif args.orchestration:
         orchestration(args)
     elif args.gaits:
