@@ -243,5 +243,25 @@ def test_the_best_robot_table_names_the_fittest_steerer_and_its_rank():
                              for d in (0.0, 120.0, 240.0)]
     text = "\n".join(report.claims_section(stats.research_questions({EL: [run]})))
     row = next(line for line in text.splitlines() if line.startswith("| E"))
-    assert row.endswith(f"| no | 1 of {len(ranked)} | robot {ranked[1].id} (#2, "
+    assert row.endswith(f"| no | 1 of 3 | 1 of {len(ranked)} | robot {ranked[1].id} (#2, "
                         f"{stats.fmt(ranked[1].fitness)}) |"), row
+
+
+def test_the_report_says_why_best_robots_do_not_steer_from_their_own_data():
+    import math
+
+    run = make_run(EL)
+    ranked = sorted(run.robots.values(), key=lambda x: (-x.fitness, x.id))
+    for robot in ranked:        # one path whatever the target: it scores toward 0 deg only
+        robot.best_trials = [(math.radians(d), straight_path(0.0, 0.5))
+                             for d in (0.0, 120.0, 240.0)]
+    text = "\n".join(report.claims_section(stats.research_questions({EL: [run]})))
+    assert ("0 of 1 best Evolution + Learning robots steer. Of the 1 that do not, 1 has hinges "
+            "on at most one side of the forward axis") in text
+    assert "and 1 scores on fewer than all targets" in text
+    for robot in ranked:        # now the best walks straight to every target: nothing to explain
+        robot.best_trials = [(math.radians(d), straight_path(d, 0.5))
+                             for d in (0.0, 120.0, 240.0)]
+    text = "\n".join(report.claims_section(stats.research_questions({EL: [run]})))
+    assert "best Evolution + Learning robots steer" not in text
+    assert "| yes | 3 of 3 |" in text

@@ -73,7 +73,8 @@ def steers(rb: Robot, params: FitnessParams) -> bool:
 
 def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
     """Per run, its best robot (fittest of the last generation): fitness, speed (cm/s) and its
-    progress beta toward each target. It steers when beta > 0 toward every target. Beside it,
+    progress beta toward each target and the targets it scores on (F > 0, equation 8). It
+    steers when beta > 0 toward every target. Beside it,
     how many of the run's robots steer and the fittest of them (``best_steerer``: its id,
     fitness and rank by fitness among all the run's robots, 1 = fittest; None if none steers):
     at small scale whether the best robot steers can turn on one robot near the top."""
@@ -94,6 +95,7 @@ def best_robots(groups: dict[str, list[RunData]]) -> list[dict]:
                         "hinges_left": left, "hinges_right": right,
                         "directions_deg": [math.degrees(d) for d, _ in rb.best_trials],
                         "beta": [sc.beta for sc, _ in scored],
+                        "targets_scored": sum(1 for sc, _ in scored if sc.fitness > 0),
                         "displacement": mean_or_none([sc.gamma for sc, _ in scored]),
                         "speed_cm_s": mean_or_none([100.0 * sc.gamma / t for sc, t in scored]),
                         "steers": steers(rb, params),

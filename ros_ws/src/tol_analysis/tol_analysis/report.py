@@ -304,12 +304,15 @@ def claims_section(stats: dict) -> list[str]:
                 "right of the forward axis, the joints the steering policy slows to turn. "
                 "Robots steering: of all the run's robots, those whose best brain steers; the "
                 "best steerer is the fittest of them, with its rank by fitness among the run's "
-                "robots (1 = the fittest).", "",
+                "robots (1 = the fittest). Targets scored: those its fitness comes from "
+                "(F > 0 in equation 8).", "",
                 *table(["Method", "Seed", "Robot", "Fitness", "Speed (cm/s)", "Hinges L/R",
-                        *heads, "Steers?", "Robots steering", "Best steerer (rank, fitness)"],
+                        *heads, "Steers?", "Targets scored", "Robots steering",
+                        "Best steerer (rank, fitness)"],
                        [[_label(b["mode"]), b["seed"], b["robot"], b["fitness"],
                          b["speed_cm_s"], f"{b['hinges_left']}/{b['hinges_right']}",
                          *b["beta"], "yes" if b["steers"] else "no",
+                         f"{b['targets_scored']} of {len(b['directions_deg'])}",
                          f"{b['robots_steering']} of {b['robots']}", _steerer(b)]
                         for b in bests]), ""]
     steerable = stats.get("steerable_bodies", {})
@@ -320,14 +323,30 @@ def claims_section(stats: dict) -> list[str]:
             for m, v in steerable.items())
         out += [f"Robots built with hinges on both sides of the forward axis (only those can be "
                 f"steered toward targets on either side): {counts}.", ""]
-        el_best = [b for b in bests if b["mode"] == EL]
-        if el_best and not any(b["steers"] for b in el_best):
-            out += [f"None of the {len(el_best)} best Evolution + Learning robots steers. A "
-                    f"body without hinges on both sides walks one path whatever the target, "
-                    f"and at small scale evolution rarely builds one the policy can turn; "
-                    f"docs/analysis.md (\"Why the main job's robots do not steer\") measures "
-                    f"how much larger a run must be.", ""]
+    out += _why_not_steering([b for b in bests if b["mode"] == EL])
     return out
+
+
+def _why_not_steering(el_best: list[dict]) -> list[str]:
+    """What this run's best Evolution + Learning robots that do not steer have in common: a
+    body the policy cannot turn both ways, a fitness from some targets only."""
+    missing = [b for b in el_best if not b["steers"]]
+    if not missing:
+        return []
+    one_sided = sum(1 for b in missing if min(b["hinges_left"], b["hinges_right"]) == 0)
+    partial = sum(1 for b in missing if b["targets_scored"] < len(b["directions_deg"]))
+    return [f"{len(el_best) - len(missing)} of {len(el_best)} best Evolution + Learning robots "
+            f"steer. Of the {len(missing)} that do not, {one_sided} "
+            f"{'has' if one_sided == 1 else 'have'} hinges on at most one side of the forward "
+            f"axis (a body the policy cannot turn both ways walks one path whatever the "
+            f"target) and {partial} {'scores' if partial == 1 else 'score'} on fewer than all "
+            f"targets. The paper's fitness (equation 8) is the mean over the targets with 0 for "
+            f"a target the robot does not progress toward by min_progress, so a robot that "
+            f"walks far toward one target can outrank one that steers toward all three. "
+            f"docs/analysis.md measures both at larger scale (\"Why the main job's robots do "
+            f"not steer\": at small scale evolution rarely builds a body the policy can turn; "
+            f"\"Twice the generations\": more generations found faster one-way walkers, not "
+            f"steerers).", ""]
 
 
 def rq1_section(s: dict) -> list[str]:
