@@ -345,8 +345,8 @@ def _why_not_steering(el_best: list[dict]) -> list[str]:
             f"walks far toward one target can outrank one that steers toward all three. "
             f"docs/analysis.md measures both at larger scale (\"Why the main job's robots do "
             f"not steer\": at small scale evolution rarely builds a body the policy can turn; "
-            f"\"Twice the generations\": more generations found faster one-way walkers, not "
-            f"steerers).", ""]
+            f"\"Twice the generations\": at 12 generations instead of 6 the best robot of "
+            f"two seeds still scored on one target).", ""]
 
 
 def rq1_section(s: dict) -> list[str]:
