@@ -1118,10 +1118,12 @@ def main() -> None:
     ap.add_argument("--campaign-gain", action="store_true",
                     help="the main job one run after another vs as one campaign, over fake "
                          "workers (--workers, default here 2 4 8 16 64; --preset, default quick)")
-    ap.add_argument("--repetitions", type=int, default=5)
+    ap.add_argument("--repetitions", type=int, default=5,
+                    help="--campaign-gain: seeds 1..N of each method")
     ap.add_argument("--gain-trial-time", type=float, default=0.02,
                     help="--campaign-gain: a fake trial's seconds (at least W / --gain-demand)")
-    ap.add_argument("--gain-demand", type=float, default=400.0)
+    ap.add_argument("--gain-demand", type=float, default=400.0,
+                    help="--campaign-gain: trials/s the fake workers may ask of the orchestrator")
     ap.add_argument("--learn-population", type=int, default=10)
     ap.add_argument("--learn-iterations", type=int, default=2)
     ap.add_argument("--records", type=int, default=3000,
