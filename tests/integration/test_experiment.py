@@ -272,6 +272,34 @@ def test_a_resume_while_the_run_still_goes_is_refused_and_the_run_ends_intact(ro
     assert not run.partial and len(run.individuals) == 8
 
 
+def test_a_found_worker_whose_limits_refuse_the_runs_trials_is_left_out_naming_the_limit(
+        ros_domain, tmp_path, reference):
+    """A worker host set to trials of at most 2 s (the run's last 3 s) would refuse every
+    request: it is not used, and the run, over its own worker, ends as the 1-worker run.
+    Found alone, the run stops at once and says why, rather than record refusals as 0."""
+    from rosproc import nodes
+
+    small = ("tol_sim", "sim_node", "--ros-args", "-r", "__ns:=/small", "-p", "live:=false",
+             "-p", "max_duration:=2.0")
+    with nodes(ros_domain, small):
+        alone = experiment(ros_domain, tmp_path / "alone", "evolution_learning",
+                           "--workers", "0", "--discover", "--discover-wait", "3")
+        _, err = alone.communicate(timeout=120)
+        assert alone.returncode == 2, err[-3000:]
+        assert "worker /small not used: its max_duration is 2.0, below the 3 the run's " \
+               "requests need" in err
+        assert "no workers: the ones found do not fit the run (left out: /small" in err
+        assert not (tmp_path / "alone" / "bag").exists() or not read_run(
+            tmp_path / "alone").trials
+
+        proc = experiment(ros_domain, tmp_path / "mixed", "evolution_learning",
+                          "--workers", "1", "--discover", "--discover-wait", "3")
+        finish(proc)
+    assert essence(tmp_path / "mixed") == essence(reference[1][0])
+    workers = {t.result.worker for t in read_run(tmp_path / "mixed").trials}
+    assert workers and not any(w.startswith("/small") for w in workers), workers
+
+
 def test_refuses_a_bad_config_and_an_occupied_run_directory(ros_domain, tmp_path, reference):
     bad = tmp_path / "bad.yaml"
     bad.write_text("base: quick\nlearning:\n  population: 2\n")

@@ -58,6 +58,10 @@ class Case:
     request: RunTrials.Request
     must_fail: bool = True           # False: a random mutation that may stay valid
     words: tuple[str, ...] = ()      # what the error must name
+    # The refusal a hand-picked case must get: the request cannot be simulated by any worker,
+    # or it is beyond this worker's limits (another worker may serve it). Never FAILED: that
+    # is an error the checks before the trials missed.
+    refusal: int = RunTrials.Response.REFUSED_INVALID
 
 
 def make_request(body, brains, targets, duration=2.0, rid="fuzz") -> RunTrials.Request:
@@ -82,16 +86,18 @@ def issue_cases(good) -> list[Case]:
     """The hand-picked cases: each limit and each kind of malformed field."""
     cases: list[Case] = []
 
-    def bad(label, edit, words=()):
+    def bad(label, edit, words=(), refusal=RunTrials.Response.REFUSED_INVALID):
         req = good()
         edit(req.request)
-        cases.append(Case(label, req, True, words))
+        cases.append(Case(label, req, True, words, refusal))
 
-    for d, words in [(1e307, "<= 3600"), (7.5e305, "<= 3600"), (1e9, "<= 3600"),
-                     (3600.001, "<= 3600"), (NAN, "duration"), (INF, "duration"),
-                     (-INF, "duration"), (-1.0, "duration"), (0.0, "duration"),
-                     (-0.0, "duration"), (-5e-324, "duration")]:
-        bad(f"duration {d!r}", lambda r, d=d: setattr(r, "duration", d), (words,))
+    limit = RunTrials.Response.REFUSED_LIMIT
+    for d in (1e307, 7.5e305, 1e9, 3600.001):
+        bad(f"duration {d!r}", lambda r, d=d: setattr(r, "duration", d),
+            ("more than max_duration (3600 s)",), limit)
+    for d in (NAN, INF, -INF, -1.0, 0.0, -0.0, -5e-324):
+        bad(f"duration {d!r}", lambda r, d=d: setattr(r, "duration", d),
+            ("duration: must be a finite number > 0",))
     bad("128 hinges", lambda r: setattr(r.body, "modules", chain(MAX_HINGES + 1, "hinge")),
         (f"more than {MAX_HINGES} hinges",))
     bad("300 hinges", lambda r: setattr(r.body, "modules", chain(300, "hinge")),
@@ -165,15 +171,15 @@ def issue_cases(good) -> list[Case]:
         ("joint_wheel",))
     bad("no joints", lambda r: setattr(r.brains[0], "joints", []), ("brains[0]",))
     bad("1001 brains", lambda r: setattr(r, "brains", list(r.brains) * 1001),
-        ("more than max_brains (1000)",))
+        ("more than max_brains (1000)",), limit)
     bad("101 targets", lambda r: setattr(r, "targets", list(r.targets) * 101),
-        ("more than max_targets (100)",))
+        ("more than max_targets (100)",), limit)
     bad("no brains", lambda r: setattr(r, "brains", []), ("no brains",))
     bad("no targets", lambda r: setattr(r, "targets", []), ("no targets",))
     bad("100 x 100 x 10 s", lambda r: (setattr(r, "brains", list(r.brains) * 100),
                                        setattr(r, "targets", list(r.targets) * 100),
                                        setattr(r, "duration", 10.0)),
-        ("max_request_seconds",))
+        ("max_request_seconds",), limit)
     for x, y in ((NAN, 0.0), (0.0, INF), (-INF, -INF), (NAN, NAN)):
         bad(f"target ({x}, {y})", lambda r, x=x, y=y: setattr(r, "targets", [Point(x=x, y=y)]),
             ("targets[0]: must be finite",))
@@ -311,6 +317,10 @@ def check_answer(case: Case, resp) -> str:
         missing = [w for w in case.words if w not in resp.error]
         if missing:
             return f"the error does not name {missing}: {resp.error[:300]!r}"
+        kinds = {RunTrials.Response.REFUSED_INVALID, RunTrials.Response.REFUSED_LIMIT}
+        if resp.refusal not in kinds or (case.must_fail and resp.refusal != case.refusal):
+            return (f"refusal {resp.refusal} ({resp.error[:200]!r}), expected "
+                    f"{case.refusal if case.must_fail else sorted(kinds)}")
         return ""
     if case.must_fail:
         return "accepted, but it must be refused"

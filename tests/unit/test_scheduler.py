@@ -24,7 +24,7 @@ from tol_evolution.run.assessment import (
     score_batch,
 )
 from tol_evolution.run.fitness import FitnessParams, score_path, target_point
-from tol_evolution.run.scheduler import InProcessBackend, Progress, Scheduler
+from tol_evolution.run.scheduler import InProcessBackend, NotServed, Progress, Scheduler
 from tol_sim.outcome import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
 from tol_sim.trial import TrialRunner
 
@@ -92,9 +92,10 @@ class FakeBackend:
     answer in reverse order. Records every submission."""
 
     def __init__(self, capacity: int = 2, fail_first: bool = False, fail_always: bool = False,
-                 reverse: bool = False) -> None:
+                 reverse: bool = False, decline: int = 0) -> None:
         self.capacity, self.fail_first, self.fail_always = capacity, fail_first, fail_always
         self.reverse = reverse
+        self.decline = decline                    # answer NotServed to the first N requests
         self.submitted: list[str] = []            # labels (a part of a batch has its own)
         self.batches: list[tuple[int, int]] = []  # (robot, iteration) of each submission
         self.brains = 0
@@ -109,7 +110,10 @@ class FakeBackend:
         self.submitted.append(batch.label)
         self.batches.append((batch.robot_id, batch.iteration))
         self.brains += len(batch.brains)
-        if self.fail_always or (self.fail_first and first):
+        if self.decline > 0:
+            self.decline -= 1
+            self._pending.append((ticket, NotServed("beyond max_duration (10 s)"), "sim_small"))
+        elif self.fail_always or (self.fail_first and first):
             self._pending.append((ticket, RuntimeError("worker died"), "sim_flaky"))
         else:
             self._pending.append((ticket, outcomes_of(batch), "sim_ok"))
@@ -346,6 +350,19 @@ def test_scheduler_gives_up_after_max_retries_naming_the_batch():
     assert backend.batches == [(1, 0)] * 3
     assert [e[0] for e in rec.events] == ["worker_failed"] * 3
     assert rec.calls == []
+
+
+def test_a_request_not_served_goes_elsewhere_without_counting_as_an_attempt():
+    """More declines of one batch than max_retries allows failures: none is a failed
+    attempt, so the run ends, with the same results, and each decline is recorded."""
+    reference, ref_rec, _ = run_scheduler(FakeBackend(), robots=(1,))
+    backend = FakeBackend(capacity=1, decline=4)
+    results, rec, _ = run_scheduler(backend, robots=(1,), max_retries=2)
+    assert backend.batches[:5] == [(1, 0)] * 5       # the first batch, declined 4 times
+    assert [e[:2] for e in rec.events] == [("worker_failed", "sim_small")] * 4
+    assert all("not served" in e[3] and "max_duration" in e[3] for e in rec.events)
+    assert_same_results(results, reference)
+    assert score_values(rec.scores) == score_values(ref_rec.scores)
 
 
 # --- Scheduler: the resume cache -----------------------------------------------------------

@@ -15,8 +15,9 @@ from tol_msgs.srv import RunTrials
 
 from tol_controller.body import parse_body
 from tol_controller.brain import Brain
-from tol_evolution.ros.workers import RosWorkers, WorkerError, _Worker
+from tol_evolution.ros.workers import RosWorkers, WorkerError, _Worker, settings_problem
 from tol_evolution.run.assessment import Batch
+from tol_evolution.run.scheduler import NotServed
 from tol_sim.outcome import STATUS_INVALID, STATUS_OK
 
 BODY = parse_body({"type": "core", "children": {"left": {"type": "hinge"}}}, name="one-hinge")
@@ -164,10 +165,82 @@ def test_an_answer_becomes_the_outcomes_in_request_order(pool):
 def test_a_refused_request_gives_invalid_trials_carrying_the_reason(pool):
     pool.submit(1, batch())
     fut = pool.workers[0].client.futures[0]
-    fut._result = RunTrials.Response(ok=False, error="body: modules[1] is not a module")
+    fut._result = RunTrials.Response(ok=False, error="body: modules[1] is not a module",
+                                     refusal=RunTrials.Response.REFUSED_INVALID)
     [(_, outs, _)] = poll_until(pool, 1)
     assert [o.status for o in outs] == [STATUS_INVALID] * 2
     assert all("modules[1]" in o.error for o in outs)
+
+
+def limit_refusal() -> RunTrials.Response:
+    return RunTrials.Response(ok=False, refusal=RunTrials.Response.REFUSED_LIMIT,
+                              error="request 'robot-3' refused: duration: 30 s, more than "
+                                    "max_duration (10 s)")
+
+
+def test_a_request_beyond_a_workers_limits_goes_elsewhere_and_the_worker_is_left_out(pool):
+    """Not trials that cannot run (a worker with higher limits runs them): NotServed for the
+    refused request and the worker's other one, and the worker gets no more work."""
+    for ticket in range(3):
+        pool.submit(ticket, batch())             # /w_0 gets 0 and 2, /w_1 gets 1
+    small = pool.workers[0]
+    small.client.futures[0]._result = limit_refusal()
+    done = poll_until(pool, 2)
+    assert sorted(t for t, _, _ in done) == [0, 2]
+    assert all(isinstance(e, NotServed) and w == "/w_0" for _, e, w in done)
+    assert any("max_duration (10 s)" in str(e) for _, e, _ in done)
+    assert small.client.futures[1].cancelled and not small.calls
+    assert any("/w_0 not used" in m and "beyond its limits" in m for m in pool.node.warnings)
+    assert pool.free() == 1                      # /w_1 alone: one of its two slots taken
+    pool.submit(3, batch())
+    assert len(pool.workers[1].calls) == 2 and not small.calls
+
+
+def test_when_every_worker_refuses_the_runs_requests_as_beyond_its_limits_the_run_stops(pool):
+    pool.submit(0, batch())
+    pool.submit(1, batch())
+    for w in pool.workers:
+        w.client.futures[0]._result = limit_refusal()
+    with pytest.raises(WorkerError, match=r"no worker can serve this run's requests: every one "
+                                          r"refused them as beyond its limits \(e.g. /w_1: "):
+        poll_until(pool, 2)
+
+
+def values(*vs):
+    from rcl_interfaces.msg import ParameterValue
+    from rcl_interfaces.srv import GetParameters
+
+    out = []
+    for v in vs:
+        if isinstance(v, bool):
+            out.append(ParameterValue(type=1, bool_value=v))
+        elif isinstance(v, int):
+            out.append(ParameterValue(type=2, integer_value=v))
+        elif isinstance(v, float):
+            out.append(ParameterValue(type=3, double_value=v))
+        else:
+            out.append(ParameterValue(type=4, string_value=v))
+    return GetParameters.Response(values=out)
+
+
+def test_a_found_worker_must_have_the_runs_settings_and_limits_that_allow_its_requests():
+    expected = {"physics_rate": 240.0, "integrator": "rk4"}
+    needs = {"max_duration": 30.0, "max_targets": 3, "max_request_seconds": 90.0}
+    fits = values(240.0, "rk4", 3600.0, 100, 36000.0)
+    assert settings_problem(expected, fits, needs) == ""
+    assert settings_problem(expected, values(240.0, "rk4", 30.0, 3, 90.0), needs) == ""
+    assert settings_problem(expected, values(120.0, "rk4", 3600.0, 100, 36000.0), needs) == (
+        "physics_rate is 120.0, the run needs 240.0")
+    assert settings_problem(expected, values(240.0, "rk4", 10.0, 100, 36000.0), needs) == (
+        "its max_duration is 10.0, below the 30 the run's requests need")
+    assert settings_problem(expected, values(240.0, "rk4", 3600.0, 2, 36000.0), needs) == (
+        "its max_targets is 2, below the 3 the run's requests need")
+    assert "max_request_seconds is 60.0" in settings_problem(
+        expected, values(240.0, "rk4", 3600.0, 100, 60.0), needs)
+    assert "max_duration is 'long'" in settings_problem(
+        expected, values(240.0, "rk4", "long", 100, 36000.0), needs)
+    assert settings_problem(expected, values(240.0, "rk4"), needs) == (
+        "it answered 2 of 5 settings")   # a RunTrials server without the limit parameters
 
 
 def test_a_broken_answer_is_a_failure_for_the_scheduler_to_retry(pool):
@@ -251,3 +324,21 @@ def test_a_silent_worker_that_reported_before_is_hung_after_stall_timeout(pool):
     assert "reports no worker_status" in str(done[0][1])
     done = poll_until(pool, 1)
     assert [t for t, _, _ in done] == [2] and "no progress" in str(done[0][1])
+
+
+def test_workers_started_for_a_run_get_limits_that_allow_its_requests():
+    """A run's own sim_nodes are started with the limits its requests need where those are
+    above a sim_node's defaults (here 150 targets of 3600 s); found ones are checked against
+    the same needs."""
+    from tol_evolution.ros.evolution_node import worker_needs, worker_params
+    from tol_evolution.run.config import load_config
+
+    quick = load_config("quick")
+    assert worker_needs(quick) == {"max_duration": 30.0, "max_brains": 1, "max_targets": 3,
+                                   "max_request_seconds": 90.0}
+    limits = ("max_duration", "max_brains", "max_targets", "max_request_seconds")
+    assert not [p for p in worker_params(quick) if p.startswith(limits)]
+    wide = load_config({"base": "quick", "trial": {
+        "duration": 3600.0, "target_directions_deg": [2.4 * k for k in range(150)]}})
+    assert [p for p in worker_params(wide) if p.startswith(limits)] == [
+        "max_targets:=150", "max_request_seconds:=540000.0"]

@@ -26,6 +26,14 @@ SAMPLE_PERIOD = 0.2
 # The longest trial a runner accepts by default: 1 h simulated (the paper's trials last 50 s;
 # a day-long request would hold a worker for hours and answer nothing else).
 MAX_DURATION = 3600.0
+# What one run_trials request may ask of a sim_node by default (its parameters of these names):
+# a request beyond them is refused up front as beyond the worker's limits.
+WORKER_LIMITS: dict[str, float] = {
+    "max_duration": MAX_DURATION,        # s simulated per trial
+    "max_brains": 1000,                  # brains per request
+    "max_targets": 100,                  # targets per request
+    "max_request_seconds": 36000.0,      # brains x targets x duration
+}
 # Column layout of a path array, as in tol_msgs/PathSample.
 SAMPLE_COLUMNS: tuple[str, str, str, str] = ("t", "x", "y", "heading")
 

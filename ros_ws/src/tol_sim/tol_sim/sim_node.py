@@ -50,10 +50,16 @@ from tol_controller.markers import PathTrace, robot_markers
 from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
 from tol_controller.node_main import run_node
 from tol_controller.urdf import to_urdf
-from tol_sim.outcome import MAX_DURATION, SAMPLE_PERIOD, path_samples, result_fields
+from tol_sim.outcome import SAMPLE_PERIOD, WORKER_LIMITS, path_samples, result_fields
 from tol_sim.state import clock_msg, joint_state_msg, odom_msg
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
+
+
+class LimitError(ValueError):
+    """A well-formed request beyond this worker's limits (max_duration, max_brains,
+    max_targets, max_request_seconds): refused as REFUSED_LIMIT, which another worker with
+    higher limits may serve, not as a request that cannot be simulated."""
 
 
 def _number_parameter(node: Node, name: str, kind: str) -> float | int:
@@ -94,13 +100,17 @@ class SimNode(Node):
         self.path_length = require_int("path_length", p("path_length", 2000).value, 1)
         self._marker_period = 1.0 / publish_rate
         # What one run_trials request may ask for (refused up front, with the limit named).
+        lim = WORKER_LIMITS
         self.limits = {
             "max_duration": require_number(
-                "max_duration", p("max_duration", MAX_DURATION).value, 0, strict=True),
-            "max_brains": require_int("max_brains", p("max_brains", 1000).value, 1),
-            "max_targets": require_int("max_targets", p("max_targets", 100).value, 1),
+                "max_duration", p("max_duration", lim["max_duration"]).value, 0, strict=True),
+            "max_brains": require_int("max_brains", p("max_brains", lim["max_brains"]).value,
+                                      1),
+            "max_targets": require_int("max_targets",
+                                       p("max_targets", lim["max_targets"]).value, 1),
             "max_request_seconds": require_number(
-                "max_request_seconds", p("max_request_seconds", 36000.0).value, 0, strict=True),
+                "max_request_seconds",
+                p("max_request_seconds", lim["max_request_seconds"]).value, 0, strict=True),
         }
         self.physics, self.control = physics, control
         self.steps_per_control = physics.steps_per(control.dt, "the control period")
@@ -292,22 +302,26 @@ class SimNode(Node):
     # -- fast trials --------------------------------------------------------------------
     def _checked_request(self, req) -> tuple[Body, list[Brain]]:
         """The body and brains of a request, everything checked against the limits before any
-        trial runs; BodyError, BrainError or ValueError naming what is wrong."""
+        trial runs; BodyError, BrainError or ValueError naming what is wrong, LimitError when
+        the request is well formed but beyond this worker's limits."""
         lim = self.limits
-        if len(req.brains) > lim["max_brains"]:
-            raise ValueError(f"{len(req.brains)} brains: more than max_brains "
-                             f"({lim['max_brains']})")
-        if len(req.targets) > lim["max_targets"]:
-            raise ValueError(f"{len(req.targets)} targets: more than max_targets "
-                             f"({lim['max_targets']})")
         if not req.brains:
             raise ValueError("no brains")
         if not req.targets:
             raise ValueError("no targets")
-        require_number("duration", req.duration, 0, strict=True, maximum=lim["max_duration"])
+        require_number("duration", req.duration, 0, strict=True)
+        if len(req.brains) > lim["max_brains"]:
+            raise LimitError(f"{len(req.brains)} brains: more than max_brains "
+                             f"({lim['max_brains']})")
+        if len(req.targets) > lim["max_targets"]:
+            raise LimitError(f"{len(req.targets)} targets: more than max_targets "
+                             f"({lim['max_targets']})")
+        if req.duration > lim["max_duration"]:
+            raise LimitError(f"duration: {req.duration:g} s, more than max_duration "
+                             f"({lim['max_duration']:g} s)")
         total = len(req.brains) * len(req.targets) * req.duration
         if total > lim["max_request_seconds"]:
-            raise ValueError(f"{len(req.brains)} brains x {len(req.targets)} targets x "
+            raise LimitError(f"{len(req.brains)} brains x {len(req.targets)} targets x "
                              f"{req.duration:g} s = {total:g} simulated seconds: more than "
                              f"max_request_seconds ({lim['max_request_seconds']:g}); split the "
                              f"request")
@@ -333,8 +347,10 @@ class SimNode(Node):
         req = request.request
         try:
             body, brains = self._checked_request(req)
+        except LimitError as exc:
+            return self._refuse(response, req.id, str(exc), RunTrials.Response.REFUSED_LIMIT)
         except (BodyError, BrainError, ValueError) as exc:
-            return self._refuse(response, req.id, str(exc))
+            return self._refuse(response, req.id, str(exc), RunTrials.Response.REFUSED_INVALID)
         worker = self.get_fully_qualified_name()
         results = []
         total = len(brains) * len(req.targets)
@@ -351,15 +367,15 @@ class SimNode(Node):
         except Exception as exc:  # noqa: BLE001 - a request must never take the worker down
             self.runner.close()   # a fresh world for the next request
             return self._refuse(response, req.id, f"internal error: {type(exc).__name__}: "
-                                                  f"{exc}")
+                                                  f"{exc}", RunTrials.Response.REFUSED_FAILED)
         finally:
             self._serving = ("", 0, 0)
         response.ok, response.results = True, results
         return response
 
-    def _refuse(self, response: RunTrials.Response, request_id: str,
-                reason: str) -> RunTrials.Response:
-        response.ok = False
+    def _refuse(self, response: RunTrials.Response, request_id: str, reason: str,
+                refusal: int) -> RunTrials.Response:
+        response.ok, response.refusal = False, refusal
         response.error = f"request {request_id[:80]!r} refused: {reason}"[:2000]
         self.get_logger().warning(response.error)
         return response

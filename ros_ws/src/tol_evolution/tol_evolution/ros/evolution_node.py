@@ -30,6 +30,7 @@ from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
 from tol_evolution.run.evolution import EvolutionRun, RunError
 from tol_evolution.run.pool import PoolSpec
+from tol_sim.outcome import WORKER_LIMITS
 
 
 def worker_settings(cfg: ExperimentConfig) -> dict[str, Any]:
@@ -40,10 +41,23 @@ def worker_settings(cfg: ExperimentConfig) -> dict[str, Any]:
             "steering_exponent": c.steering_exponent}
 
 
-def worker_params(cfg: ExperimentConfig) -> list[str]:
-    """worker_settings as ``name:=value`` arguments of a sim_node."""
+def worker_needs(cfg: ExperimentConfig, brains_per_request: int = 1) -> dict[str, float]:
+    """The least each sim_node limit must allow for the run's requests (``brains_per_request``
+    brains toward every target for the trial duration), by parameter name."""
+    targets, duration = len(cfg.trial.target_directions_deg), cfg.trial.duration
+    return {"max_duration": duration, "max_brains": brains_per_request,
+            "max_targets": targets, "max_request_seconds": brains_per_request * targets * duration}
+
+
+def worker_params(cfg: ExperimentConfig, brains_per_request: int = 1) -> list[str]:
+    """worker_settings as ``name:=value`` arguments of a sim_node, with the limits raised where
+    the run's requests need more than a sim_node's defaults (many targets, say)."""
+    params = dict(worker_settings(cfg))
+    for key, need in worker_needs(cfg, brains_per_request).items():
+        if need > WORKER_LIMITS[key]:
+            params[key] = int(need) if isinstance(WORKER_LIMITS[key], int) else float(need)
     return [f"{key}:={value!r}" if not isinstance(value, str) else f"{key}:={value}"
-            for key, value in worker_settings(cfg).items()]
+            for key, value in params.items()]
 
 
 @contextmanager
@@ -56,8 +70,11 @@ def worker_pool(node: Node, cfg: ExperimentConfig, spec: PoolSpec, log_dir: str,
         if spec.workers:
             pool.spawn(spec.workers, worker_params(cfg), log_dir=log_dir)
         if spec.discover:
-            pool.discover(expected=worker_settings(cfg), min_workers=spec.min_workers,
-                          timeout=spec.discover_wait)
+            pool.discover(expected=worker_settings(cfg), needs=worker_needs(cfg),
+                          min_workers=spec.min_workers, timeout=spec.discover_wait)
+        if not pool.workers and pool.left_out:
+            raise WorkerError(f"no workers: the ones found do not fit the run (left out: "
+                              f"{', '.join(pool.left_out)}; the warnings above say why)")
         if not pool.workers:
             raise WorkerError("no workers: use --workers N to start some or --discover to find "
                               "running sim_node workers")

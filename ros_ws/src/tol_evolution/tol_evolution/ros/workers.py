@@ -31,6 +31,7 @@ from tol_msgs.srv import RunTrials
 
 from tol_controller.messages import body_to_msg, brain_to_msg
 from tol_evolution.run.assessment import Batch
+from tol_evolution.run.scheduler import NotServed
 from tol_sim.outcome import STATUS_INVALID, TrialOutcome, outcome_from_result
 from tol_sim.worker_pool import start_worker
 
@@ -52,7 +53,11 @@ def batch_request(batch: Batch) -> RunTrials.Request:
 
 def outcomes_from(batch: Batch, response: RunTrials.Response) -> list[TrialOutcome]:
     """Trial outcomes of a response. A refused request (the worker says the body or brain
-    cannot be simulated) becomes invalid trials carrying the reason: fitness 0, recorded."""
+    cannot be simulated) becomes invalid trials carrying the reason: fitness 0, recorded. A
+    request refused as beyond the worker's own limits says nothing of the trials (a worker
+    with higher limits runs them): NotServed, so it goes to another worker."""
+    if not response.ok and response.refusal == RunTrials.Response.REFUSED_LIMIT:
+        raise NotServed(response.error)
     if not response.ok:
         return [TrialOutcome(np.zeros((0, 4)), target, STATUS_INVALID, response.error,
                              extras={"worker": ""})
@@ -71,20 +76,29 @@ class _Check:
     future: object = None
 
 
-def settings_problem(expected: dict[str, Any], response: Any) -> str:
+def settings_problem(expected: dict[str, Any], response: Any,
+                     needs: dict[str, float] | None = None) -> str:
     """What differs between the settings a run needs and a worker's parameters (a
-    GetParameters response for the names of ``expected``, in their order), '' when nothing
-    does."""
-    names = list(expected)
+    GetParameters response for the names of ``expected`` then of ``needs``, in their order),
+    '' when nothing does. ``expected`` values must be equal; ``needs`` are the least a
+    worker's limits must allow (max_duration >= the run's trial duration, ...)."""
+    needs = needs or {}
+    names = [*expected, *needs]
     values = list(getattr(response, "values", []) or [])
     if len(values) != len(names):
         return f"it answered {len(values)} of {len(names)} settings"
     for name, v in zip(names, values, strict=True):
         got = {1: v.bool_value, 2: v.integer_value, 3: v.double_value,
                4: v.string_value}.get(v.type)
+        number = got is not None and not isinstance(got, (str, bool))
+        if name in needs:
+            if not (number and float(got) >= float(needs[name])):
+                return (f"its {name} is {got!r}, below the {needs[name]:g} the run's requests "
+                        f"need")
+            continue
         want = expected[name]
-        same = (got is not None and not isinstance(got, str) and not isinstance(want, str)
-                and float(got) == float(want)) or got == want
+        same = (number and not isinstance(want, str) and float(got) == float(want)) or (
+            got == want)
         if not same:
             return f"{name} is {got!r}, the run needs {want!r}"
     return ""
@@ -114,6 +128,8 @@ class _Worker:
     heard_at: float = 0.0          # when it last reported at all
     busy_since: float = 0.0        # when its oldest request in flight was sent
     away: bool = False             # found on the graph, then silent: unused until heard again
+    unfit: str = ""                # why it is no longer used: it refused the run's requests as
+                                   # beyond its limits
 
     def __post_init__(self) -> None:
         self.base = self.base or self.name
@@ -157,6 +173,7 @@ class RosWorkers:
         # Discovery (see discover): what workers must be set to, the ones being checked, the
         # ones left out, and how often the graph is looked at again while the run goes.
         self._expected: dict[str, Any] = {}
+        self._needs: dict[str, float] = {}
         self._checks: dict[str, _Check] = {}
         self._rejected: set[str] = set()
         self._looking = False
@@ -201,7 +218,7 @@ class RosWorkers:
 
     def discover(self, wait: float = 5.0, expected: dict[str, Any] | None = None,
                  keep_looking: bool = True, min_workers: int = 0,
-                 timeout: float = 60.0) -> list[str]:
+                 timeout: float = 60.0, needs: dict[str, float] | None = None) -> list[str]:
         """Add the RunTrials services on the graph as workers (not started here: other
         processes, other hosts), and with ``keep_looking`` keep adding those that appear
         later, while the run goes (checked every ``rediscover_every`` s in ``poll``).
@@ -215,8 +232,11 @@ class RosWorkers:
         ``expected`` (parameter name -> value: the run's physics and controller settings) is
         checked against each worker's own parameters before it is used: a worker simulating
         another world would give other results, so it is left out, with a warning naming the
-        setting. Returns the names of all workers."""
+        setting. ``needs`` (limit parameter -> the least the run's requests need, e.g.
+        max_duration -> the trial duration) is checked with them: a worker whose limits would
+        refuse the run's requests is left out too. Returns the names of all workers."""
         self._expected = dict(expected or {})
+        self._needs = dict(needs or {})
         self._looking = keep_looking
         start = time.monotonic()
         end = start + wait
@@ -236,11 +256,16 @@ class RosWorkers:
             self._finish_checks()
         if len(self.workers) < min_workers:
             found = ", ".join(sorted(w.name for w in self.workers)) or "none"
-            left_out = (f"; left out: {', '.join(sorted(self._rejected))}"
-                        if self._rejected else "")
+            left_out = f"; left out: {', '.join(self.left_out)}" if self.left_out else ""
             raise WorkerError(f"found {len(self.workers)} of the {min_workers} workers asked "
                               f"for in {timeout:g} s of discovery: {found}{left_out}")
         return sorted(w.name for w in self.workers)
+
+    @property
+    def left_out(self) -> list[str]:
+        """Workers found on the graph but not used (their settings or limits are not the
+        run's; the log says why for each)."""
+        return sorted(self._rejected)
 
     def _scan(self) -> None:
         """Start checking every RunTrials service on the graph not known yet."""
@@ -256,7 +281,7 @@ class RosWorkers:
         """Advance the parameter checks of discovered workers; add those that pass."""
         now = time.monotonic()
         for name, check in list(self._checks.items()):
-            if not self._expected:
+            if not self._expected and not self._needs:
                 self._add_found(name)
                 del self._checks[name]
                 continue
@@ -265,9 +290,9 @@ class RosWorkers:
                                                        f"{name}/sim_node/get_parameters")
             if check.future is None and check.client.service_is_ready():
                 check.future = check.client.call_async(
-                    GetParameters.Request(names=list(self._expected)))
+                    GetParameters.Request(names=[*self._expected, *self._needs]))
             if check.future is not None and check.future.done():
-                problem = settings_problem(self._expected, check.future.result())
+                problem = settings_problem(self._expected, check.future.result(), self._needs)
                 self.node.destroy_client(check.client)
                 del self._checks[name]
                 if problem:
@@ -311,6 +336,8 @@ class RosWorkers:
         return sum(self.depth - len(w.calls) for w in self.workers if self._usable(w))
 
     def _usable(self, w: _Worker) -> bool:
+        if w.unfit:
+            return False
         if w.process is not None and w.process.poll() is not None:
             return False
         if w.process is None:
@@ -366,6 +393,10 @@ class RosWorkers:
                     try:
                         self._done.append((ticket, outcomes_from(call.batch,
                                                                  call.future.result()), w.name))
+                    except NotServed as exc:
+                        self._done.append((ticket, exc, w.name))
+                        self._unfit(w, str(exc))
+                        break              # its other requests were handed back with it
                     except Exception as exc:  # noqa: BLE001 - a broken answer is a failure
                         self._done.append((ticket, WorkerError(f"bad answer: {exc}"), w.name))
             dead = w.process is not None and w.process.poll() is not None
@@ -384,6 +415,25 @@ class RosWorkers:
                 self._restart(w)
         done, self._done = self._done, []
         return done
+
+    def _unfit(self, w: _Worker, why: str) -> None:
+        """Stop using a worker that refused a request of the run as beyond its limits (its
+        other requests go elsewhere, uncounted); WorkerError when no worker is left that
+        might serve: the run cannot go on, and says why rather than wait."""
+        if not w.unfit:
+            w.unfit = why
+            self.node.get_logger().warning(f"worker {w.name} not used: it refused a request "
+                                           f"as beyond its limits: {why}")
+        for ticket, call in w.calls.items():
+            call.future.cancel()
+            self._done.append((ticket, NotServed(f"worker {w.name} is not used: {why}"),
+                               w.name))
+        w.calls.clear()
+        if all(x.unfit for x in self.workers):
+            raise WorkerError(f"no worker can serve this run's requests: every one refused "
+                              f"them as beyond its limits (e.g. {w.name}: {why}); start "
+                              f"workers whose max_duration, max_targets and "
+                              f"max_request_seconds allow them")
 
     def _hung(self, w: _Worker, now: float) -> str:
         """Why a worker with requests in flight counts as hung ('' when it does not)."""

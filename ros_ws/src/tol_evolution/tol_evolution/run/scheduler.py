@@ -6,7 +6,9 @@ The Scheduler keeps every worker of the backend busy: it advances each robot's t
 (run/assessment.py) to its next batch, cuts a batch into requests of a few brains when asked
 (so several workers share one robot's learning iteration), sends the requests, puts the parts
 of a batch back together, scores it and hands the scores back to the task. A request that
-fails goes back to the front of the queue and to another worker, up to ``max_retries`` times.
+fails goes back to the front of the queue and to another worker, up to ``max_retries`` times;
+one a worker declined without trying it (NotServed: beyond that worker's limits) goes back too,
+and does not count as an attempt.
 
 Determinism: the tasks do not depend on the order batches finish in (each robot's task sees only
 its own batches, in order), so results do not depend on the number of workers.
@@ -27,6 +29,13 @@ from tol_evolution.run.fitness import FitnessParams
 from tol_sim.outcome import TrialOutcome
 
 Finished = tuple[int, "list[TrialOutcome] | Exception", str]
+
+
+class NotServed(Exception):
+    """A backend's answer for a request that a worker declined without trying it (it is beyond
+    that worker's limits, and the backend no longer uses the worker): the request goes to
+    another worker and does not count as a failed attempt. A backend left with no worker that
+    can serve raises instead of answering NotServed for ever."""
 
 
 class Backend(Protocol):
@@ -196,6 +205,11 @@ class Scheduler:
         """Take one finished request: retry it if it failed, else store its outcomes and, with
         the batch complete, score it, record its new trials and advance its task."""
         ob = self._open[bid]
+        if isinstance(outcome, NotServed):
+            self.on_event(EVENT_WORKER_FAILED, worker, ob.robot,
+                          f"{part.label}: {outcome} (not served: sent to another worker)")
+            self._queue.appendleft((bid, part))
+            return
         if isinstance(outcome, Exception):
             key = (bid, part.first_brain)
             self._attempts[key] = n = self._attempts.get(key, 0) + 1
