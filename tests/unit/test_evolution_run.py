@@ -221,6 +221,39 @@ def test_a_stopped_run_resumed_ends_where_an_uninterrupted_one_would(learning_ru
     assert [g.generation for g in whole.generations] == [0, 1]
 
 
+class DyingFrom(InProcessBackend):
+    """Every worker dies on every request from ``generation`` on (a request that kills it)."""
+
+    def __init__(self, generation: int) -> None:
+        super().__init__(TrialRunner())
+        self.generation = generation
+
+    def submit(self, ticket, batch) -> None:
+        if batch.generation >= self.generation:
+            self._done.append((ticket, RuntimeError("worker /w_0 died (exit code -9)"), "/w_0"))
+        else:
+            super().submit(ticket, batch)
+
+
+def test_a_batch_that_fails_on_every_worker_stops_the_run_clearly_and_keeps_its_trials(
+        learning_run, tmp_path):
+    src, summary = learning_run
+    out = tmp_path / "run"
+    with pytest.raises(RunError) as err:
+        run_once(out, backend=DyingFrom(1))
+    stopped = read_run(out)
+    message = str(err.value)
+    assert message.startswith("the run stopped: robot-") and "failed 6 times; last: worker " \
+        "/w_0 died (exit code -9)" in message
+    assert f"kept in {out / 'bag'} ({len(stopped.trials)} trials this session)" in message
+    assert "--resume" in message
+    assert 0 < len(stopped.trials) < summary["trials"]
+    assert sum(e.kind == "worker_failed" for e in stopped.events) >= 6   # each recorded
+    resumed = run_once(out, resume=True)
+    assert resumed["best_fitness"] == summary["best_fitness"]
+    assert trials(read_run(out)) == trials(read_run(src))
+
+
 class BrokenBody(InProcessBackend):
     """Robot 0's body cannot be simulated (a worker answers 'invalid' for all its trials)."""
 

@@ -56,7 +56,7 @@ from tol_evolution.run.config import (
     same_run_file,
     validate_mode,
 )
-from tol_evolution.run.scheduler import Backend, Progress, Scheduler
+from tol_evolution.run.scheduler import Backend, Progress, Scheduler, TrialsFailed
 
 _RNG_LEARN = 1
 RUN_FILE = "run.json"
@@ -319,6 +319,10 @@ class EvolutionRun:
                         ea.robots_built, self.evaluations, self.trials))
                     self.recorded_generations.add(ea.generation)
                 self.log(p.line())
+        except TrialsFailed as exc:
+            raise RunError(f"the run stopped: {exc}. Everything recorded so far is kept in "
+                           f"{self.out / 'bag'} ({self._new_trials} trials this session); once "
+                           f"the cause is fixed, --resume goes on from there") from None
         finally:
             try:
                 writer.close()

@@ -31,6 +31,11 @@ from tol_sim.outcome import TrialOutcome
 Finished = tuple[int, "list[TrialOutcome] | Exception", str]
 
 
+class TrialsFailed(RuntimeError):
+    """A request failed on more than ``max_retries`` workers in a row (or a backend answered
+    with the wrong number of outcomes): the run cannot go on; the message names the batch."""
+
+
 class NotServed(Exception):
     """A backend's answer for a request that a worker declined without trying it (it is beyond
     that worker's limits, and the backend no longer uses the worker): the request goes to
@@ -153,7 +158,7 @@ class Scheduler:
         fill the backend's free slots from the queue, collect finished requests, and when the
         last part of a batch is back, score it, record the new trials and advance its task.
         A task whose batch is wholly in the cache advances at once without running anything.
-        Raises RuntimeError when a request failed more than ``max_retries`` times or a backend
+        Raises TrialsFailed when a request failed more than ``max_retries`` times or a backend
         answered with the wrong number of outcomes."""
         self._results: dict[int, RobotResult] = {}
         self._tasks = tasks
@@ -216,11 +221,12 @@ class Scheduler:
             self.on_event(EVENT_WORKER_FAILED, worker, ob.robot,
                           f"{part.label}: {outcome} (attempt {n})")
             if n > self.max_retries:
-                raise RuntimeError(f"{part.label} failed {n} times; last: {outcome}")
+                raise TrialsFailed(f"{part.label} failed {n} times; last: {outcome}")
             self._queue.appendleft((bid, part))
             return
         if len(outcome) != part.size:
-            raise RuntimeError(f"{part.label}: {len(outcome)} outcomes for {part.size} trials")
+            raise TrialsFailed(f"{part.label}: {len(outcome)} outcomes for {part.size} "
+                               f"trials")
         start = part.first_brain * len(ob.batch.targets)
         ob.outcomes[start:start + part.size] = outcome
         ob.parts_left -= 1
