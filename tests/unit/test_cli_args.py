@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ from tol_evolution.cli import campaign, evaluate, experiment
 from tol_sim.outcome import STATUS_UNSTABLE, TrialOutcome
 
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
+CORES = os.cpu_count() or 1
 
 
 def exit_code(main, argv: list[str]) -> int:
@@ -60,6 +62,12 @@ def test_an_empty_preset_file_is_refused(tmp_path, capsys):
      "--min-workers must be >= 0"),
     (campaign.main, ["--workers", "0", "--discover", "--min-workers", "2", "--discover-wait",
                      "nan"], "--discover-wait must be > 0 seconds"),
+    # A typo must not fork the machine to death (it started 57 sim_nodes in 60 s, then died).
+    (experiment.main, ["--workers", "100000"],
+     f"--workers 100000: more than the {4 * CORES} sim_node workers this machine may run"),
+    (campaign.main, ["--workers", str(4 * CORES + 1)], "for more workers run worker_pool on "
+                                                       "other machines and --discover them"),
+    (campaign.main, ["--repetitions", "100000"], "--repetitions 100000: more than 100"),
 ])
 def test_a_worker_pool_that_cannot_be_is_refused_before_anything_starts(main, options, error,
                                                                         tmp_path, capsys):
@@ -68,6 +76,14 @@ def test_a_worker_pool_that_cannot_be_is_refused_before_anything_starts(main, op
     assert exit_code(main, argv) == 2
     assert error in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+def test_worker_pool_refuses_more_workers_than_the_machine_may_run(capsys):
+    from tol_sim import worker_pool
+
+    assert exit_code(worker_pool.main, ["--workers", str(4 * CORES + 1)]) == 2
+    assert f"more than the {4 * CORES} sim_node workers" in capsys.readouterr().err
+    assert worker_pool.local_worker_problem(4 * CORES) == ""
 
 
 @pytest.mark.parametrize("duration", ["1e307", "1e9", "-1", "nan"])

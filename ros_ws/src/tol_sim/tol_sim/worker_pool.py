@@ -26,6 +26,21 @@ import time
 from pathlib import Path
 
 RESTART_DELAY = 1.0     # s before a dead worker is started again (no busy loop on a crash)
+# sim_node workers one machine may start per core: each is one busy process (~100 MB), so more
+# only compete for the same cores and memory -- and a typo such as --workers 100000 must not
+# fork a machine to death.
+WORKERS_PER_CORE = 4
+
+
+def local_worker_problem(count: int, option: str = "--workers") -> str:
+    """'' if ``count`` sim_node workers may be started on this machine, else why not."""
+    cores = os.cpu_count() or 1
+    most = WORKERS_PER_CORE * cores
+    if count > most:
+        return (f"{option} {count}: more than the {most} sim_node workers this machine may run "
+                f"({WORKERS_PER_CORE} per core, {cores} cores; more would only compete for "
+                f"them); for more workers run worker_pool on other machines and --discover them")
+    return ""
 
 
 def die_with_parent() -> None:
@@ -131,6 +146,8 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(own)
     if args.workers < 1:
         ap.error("--workers must be >= 1")
+    if problem := local_worker_problem(args.workers):
+        ap.error(problem)
     if args.prefix is not None and not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", args.prefix):
         ap.error(f"--prefix must be a ROS namespace such as /lab_pool, got {args.prefix!r}")
     pool = Pool(args.workers, args.prefix or pool_prefix(), ros_args, args.log_dir)

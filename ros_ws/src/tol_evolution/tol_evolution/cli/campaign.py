@@ -37,6 +37,9 @@ from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import MODES, ConfigError, load_config
 from tol_evolution.run.evolution import RunError
 
+# Seeds per method one campaign runs (all of them at once, each with its bag open).
+MAX_REPETITIONS = 100
+
 
 def parser(prog: str = "campaign") -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
@@ -77,6 +80,10 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
     args = ap.parse_args(own)
     if args.repetitions < 1:
         ap.error("--repetitions must be >= 1")
+    if args.repetitions > MAX_REPETITIONS:
+        ap.error(f"--repetitions {args.repetitions}: more than {MAX_REPETITIONS} (every run of a "
+                 f"campaign holds its bag open and runs at once; the paper has 10): run a "
+                 f"larger study as several campaigns")
     if args.workers == 0 and not (args.discover or args.in_process):
         ap.error("--workers 0 needs --discover (workers on other hosts)")
     spec = pool_spec(ap, args)

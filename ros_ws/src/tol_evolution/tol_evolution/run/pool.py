@@ -6,6 +6,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from tol_sim.worker_pool import local_worker_problem
+
 
 @dataclass(frozen=True)
 class PoolSpec:
@@ -26,6 +28,8 @@ class PoolSpec:
         command-line option); None if nothing."""
         if self.workers < 0:
             return f"{name('workers')} must be >= 0"
+        if problem := local_worker_problem(self.workers, name("workers")):
+            return problem
         if self.min_workers < 0:
             return f"{name('min_workers')} must be >= 0"
         if not self.discover_wait > 0:  # also refuses NaN
