@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tol_evolution.cli import campaign, evaluate, experiment
+from tol_evolution.cli import campaign, demo, evaluate, experiment
 from tol_sim.outcome import STATUS_UNSTABLE, TrialOutcome
 
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
@@ -84,6 +84,19 @@ def test_worker_pool_refuses_more_workers_than_the_machine_may_run(capsys):
     assert exit_code(worker_pool.main, ["--workers", str(4 * CORES + 1)]) == 2
     assert f"more than the {4 * CORES} sim_node workers" in capsys.readouterr().err
     assert worker_pool.local_worker_problem(4 * CORES) == ""
+
+
+@pytest.mark.parametrize(("options", "error"), [
+    (["--robot", "nosuch"], "no robot file 'nosuch' (examples: gecko, lizard, snake, spider)"),
+    (["--robot", "spider", "--brain", "nosuch.json"], "nosuch.json"),
+    (["--duration", "1e9"], "--duration: must be a finite number > 0 and <= 3600"),
+    (["--distance", "nan"], "--distance: must be a finite number > 0"),
+    (["--target-direction", "inf"], "--target-direction: must be a finite number"),
+    (["--every", "0"], "--every: must be a finite number > 0"),
+])
+def test_demo_refuses_what_it_cannot_walk_before_any_node_starts(options, error, capsys):
+    assert exit_code(demo.main, options) == 2
+    assert error in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("duration", ["1e307", "1e9", "-1", "nan"])

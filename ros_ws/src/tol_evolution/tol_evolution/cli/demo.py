@@ -27,13 +27,21 @@ import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from tol_controller.body import DEFAULT_ROBOT, brain_file_for, load_body, resolve_robot_file
-from tol_controller.brain import load_brain
+from tol_controller.body import (
+    DEFAULT_ROBOT,
+    Body,
+    BodyError,
+    brain_file_for,
+    load_body,
+    resolve_robot_file,
+)
+from tol_controller.brain import Brain, BrainError, load_brain
+from tol_controller.checks import require_number
 from tol_controller.messages import stamp_seconds
 from tol_controller.steering import heading_error, yaw_from_quaternion
 from tol_evolution.cli.executables import executable
 from tol_evolution.run.fitness import score_path, target_point
-from tol_sim.outcome import SAMPLE_PERIOD
+from tol_sim.outcome import MAX_DURATION, SAMPLE_PERIOD
 from tol_sim.trial import TrialRunner
 
 
@@ -191,12 +199,27 @@ def report(body, path, target: tuple[float, float], args: argparse.Namespace) ->
         print(f"  path drawn in {args.figure}")
 
 
-def main(argv: list[str] | None = None) -> None:
-    args = parser().parse_args(argv)
-    body_file = resolve_robot_file(args.robot)
+def checked(args: argparse.Namespace) -> tuple[str, str, Body, Brain]:
+    """The robot file, brain file, body and brain of the options, every number checked;
+    BodyError, BrainError, FileNotFoundError or ValueError naming what is wrong."""
+    require_number("--duration", args.duration, 0, strict=True, maximum=MAX_DURATION)
+    require_number("--distance", args.distance, 0, strict=True)
+    require_number("--target-direction", args.target_direction)
+    require_number("--every", args.every, 0, strict=True)
+    body_file = str(resolve_robot_file(args.robot))
     brain_file = args.brain or str(brain_file_for(body_file))
     body, brain = load_body(body_file), load_brain(brain_file)
     brain.check_fits(body)
+    return body_file, brain_file, body, brain
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parser().parse_args(argv)
+    try:
+        body_file, brain_file, body, brain = checked(args)
+    except (BodyError, BrainError, FileNotFoundError, ValueError) as exc:
+        print(f"demo: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
     target = target_point(math.radians(args.target_direction), args.distance)
     print(f"robot {body.name} ({len(body.modules)} modules, {len(body.joints)} joints), brain "
           f"{brain_file}\ntarget ({target[0]:.2f}, {target[1]:.2f}) m at "
