@@ -146,6 +146,7 @@ def test_evolution_only_run_assesses_each_inherited_brain_once(ros_domain, tmp_p
     (["discover_wait:=soon"], "parameter discover_wait must be a number, got 'soon'"),
     (["workers:=1", "min_workers:=3"], "parameter min_workers 3 is more than the 1 workers "
                                        "started here: add parameter discover"),
+    (["sed:=7"], "unknown parameter 'sed' (did you mean 'seed'?)"),
 ])
 def test_evolution_node_refuses_a_bad_parameter_in_one_line(ros_domain, tmp_path, params, error):
     out = tmp_path / "run"

@@ -333,6 +333,9 @@ def test_dry_run_works_anywhere_and_bad_parameters_exit_with_code_2(ros_domain, 
         (["-p", f"calibration:={bad}"],
          "joints.joint_front.chanel: unknown key (did you mean 'channel'?)"),
         (["-p", "robot:=nosuch"], "no robot file 'nosuch'"),
+        # A typo is not ignored (rclpy's default): the node says which name it does not have.
+        (["-p", "backend:=dry", "-p", "rat:=10.0"], "unknown parameter 'rat' (did you mean "
+                                                    "'rate'?)"),
     ]:
         proc = NodeProcess(ros_domain, "tol_hardware", "servo_driver_node", "--ros-args",
                            "-p", "robot:=spider", *args)

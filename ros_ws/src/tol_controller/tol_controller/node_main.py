@@ -6,7 +6,9 @@
 rclpy is initialised, the node made and spun until Ctrl-C or SIGTERM, and it is always shut
 down (its ``shutdown()`` first if it has one: relax the servos, stop threads) and destroyed.
 A ``refused`` error while the node is made (a bad parameter, robot or calibration file) prints
-one line, ``prog: message``, and exits 2; an ``unavailable`` one (hardware not there) exits 1.
+one line, ``prog: message``, and exits 2, as does a parameter the node does not have (a typo
+such as ``-p max_duraton:=10`` would otherwise be ignored, rclpy's default); an
+``unavailable`` one (hardware not there) exits 1.
 An error while spinning after the context was shut down by a signal (rclpy raises RCLError,
 context not valid, when a spin lands between the shutdown and its ExternalShutdownException) is
 a shutdown too; any other error is a bug and is raised. ``finished`` errors end the spin
@@ -15,6 +17,7 @@ normally, logged (a video file that has no more frames).
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -25,6 +28,22 @@ from rclpy.node import Node
 Errors = tuple[type[BaseException], ...]
 
 
+def unknown_parameters(node: Node) -> str:
+    """'' if every parameter given to ``node`` (``-p name:=value``, a parameter file) is one it
+    declared, else what is wrong, naming the unknown ones and the nearest known names."""
+    given = getattr(node, "_parameter_overrides", {})   # rclpy keeps them here, public or not
+    unknown = sorted(name for name in given if not node.has_parameter(name))
+    if not unknown:
+        return ""
+    known = sorted(node._parameters)
+    hints = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, known, n=1)
+        hints.append(f"{name!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+    return (f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(hints)}; this node "
+            f"has: {', '.join(known)}")
+
+
 def run_node(prog: str, make: Callable[[], Node], args: Sequence[str] | None = None, *,
              refused: Errors = (), unavailable: Errors = (), finished: Errors = (),
              spin: Callable[[Node], None] | None = None) -> None:
@@ -33,6 +52,8 @@ def run_node(prog: str, make: Callable[[], Node], args: Sequence[str] | None = N
     try:
         try:
             node = make()
+            if problem := unknown_parameters(node):
+                raise ValueError(problem)
         except (ValueError, InvalidParameterTypeException, *refused) as exc:
             print(f"{prog}: {exc}", flush=True)
             raise SystemExit(2) from None

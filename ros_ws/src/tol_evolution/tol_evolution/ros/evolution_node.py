@@ -25,6 +25,7 @@ from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from tol_controller.node_main import unknown_parameters
 from tol_evolution.ros.workers import RosWorkers, WorkerError
 from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
@@ -152,6 +153,8 @@ def node_main(args: list[str] | None = None) -> None:
             raise RunError(f"parameter discover_wait must be a number, got {wait!r}")
         spec = PoolSpec(int(p("workers", 2).value), bool(p("discover", False).value),
                         int(p("min_workers", 0).value), float(wait))
+        if problem := unknown_parameters(node):
+            raise RunError(problem)
         if not out:
             raise RunError("parameter out (the run directory) is required")
         if problem := spec.problem(lambda key: f"parameter {key}"):
