@@ -67,3 +67,13 @@ def test_ros2_fallback_resolves_executables_through_the_ament_index(ros_domain):
     assert out.returncode != 0 and "sim_node" in out.stderr
     out = run("run", "no_such_package", "x", domain=ros_domain)
     assert out.returncode != 0 and "not found" in out.stderr
+
+
+def test_a_worker_pool_whose_workers_refuse_their_settings_stops_and_says_why(ros_domain):
+    """Not a pool restarting its workers every second for ever while they exit at once."""
+    out = run("run", "tol_sim", "worker_pool", "--workers", "2", "--ros-args", "-p",
+              "physics_rate:=-5.0", domain=ros_domain)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "refused its settings (-p physics_rate:=-5.0): sim_node: physics_rate: must be a " \
+           "finite number > 0, got -5.0" in out.stderr
+    assert "starting it again" not in out.stdout

@@ -22,6 +22,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -88,17 +89,33 @@ def start_worker(name: str, ros_args: list[str], log_dir: str | os.PathLike | No
             log.close()
 
 
+class PoolError(RuntimeError):
+    """The pool cannot run: its workers refuse their settings (the message says why)."""
+
+
 class Pool:
-    """N sim_node processes kept alive until ``stop``."""
+    """N sim_node processes kept alive until ``stop``. Without ``log_dir`` their output goes
+    to a temporary folder, removed at ``stop``, so a refusal can be told."""
 
     def __init__(self, count: int, prefix: str, ros_args: list[str],
                  log_dir: Path | None = None, exe: str | None = None) -> None:
         self.names = [f"{prefix}_{k}" for k in range(count)]
         self.ros_args = ros_args
-        self.log_dir = log_dir
+        self._tmp = None if log_dir is not None else tempfile.TemporaryDirectory(
+            prefix="tol_worker_pool_")
+        self.log_dir = log_dir if log_dir is not None else Path(self._tmp.name)
         self.exe = exe or sim_node_executable()
         self.procs: dict[str, subprocess.Popen] = {}
         self.restarts = 0
+
+    def _refusal(self, name: str) -> str:
+        """The one line in which worker ``name`` said why it would not start."""
+        try:
+            text = (self.log_dir / f"{name.strip('/')}.log").read_text(errors="replace")
+        except OSError:
+            text = ""
+        lines = [ln for ln in text.splitlines() if ln.startswith("sim_node: ")]
+        return lines[-1] if lines else "(its log says nothing)"
 
     def _start(self, name: str) -> None:
         self.procs[name] = start_worker(name, self.ros_args, self.log_dir, self.exe)
@@ -108,9 +125,13 @@ class Pool:
             self._start(name)
 
     def check(self) -> list[str]:
-        """Start the workers that died again; returns a line per restart."""
+        """Start the workers that died again; returns a line per restart. PoolError when one
+        exited with code 2: sim_node refused its settings, which every restart would repeat."""
         lines = []
         for name, proc in list(self.procs.items()):
+            if proc.poll() == 2:
+                raise PoolError(f"worker {name} refused its settings "
+                                f"({' '.join(self.ros_args) or 'none'}): {self._refusal(name)}")
             if proc.poll() is not None:
                 self.restarts += 1
                 lines.append(f"worker {name} exited with code {proc.returncode}: starting it "
@@ -129,6 +150,8 @@ class Pool:
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
+        if self._tmp is not None:
+            self._tmp.cleanup()
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -167,6 +190,9 @@ def main(argv: list[str] | None = None) -> None:
             time.sleep(RESTART_DELAY)
             for line in pool.check():
                 print(f"worker_pool: {line}", flush=True)
+    except PoolError as exc:
+        print(f"worker_pool: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
     finally:
         pool.stop()
     print(f"worker_pool: stopped ({pool.restarts} restarts)", flush=True)
