@@ -105,10 +105,11 @@ def batch(n_brains: int = 1) -> Batch:
 
 def answer(request: RunTrials.Request, n: int | None = None) -> RunTrials.Response:
     req = request.request
+    samples = round(req.duration / 0.2) + 1
     results = [TrialResult(id=req.id, brain_index=b, target=t, status=TrialResult.STATUS_OK,
                            sample_period=0.2, worker="/w", path=[
-                               PathSample(t=0.0, x=0.0, y=0.0, heading=0.0),
-                               PathSample(t=0.2, x=0.1, y=0.0, heading=0.0)])
+                               PathSample(t=0.2 * j, x=0.1 * j, y=0.0, heading=0.0)
+                               for j in range(samples)])
                for b in range(len(req.brains)) for t in req.targets]
     return RunTrials.Response(ok=True, results=results[:n] if n is not None else results)
 
@@ -159,7 +160,7 @@ def test_an_answer_becomes_the_outcomes_in_request_order(pool):
     [(ticket, outs, worker)] = poll_until(pool, 1)
     assert (ticket, worker) == (7, "/w_0")
     assert len(outs) == 4 and all(o.status == STATUS_OK for o in outs)
-    assert outs[1].target == (-5.0, 8.66) and outs[0].path.shape == (2, 4)
+    assert outs[1].target == (-5.0, 8.66) and outs[0].path.shape == (6, 4)
 
 
 def test_a_refused_request_gives_invalid_trials_carrying_the_reason(pool):
@@ -250,6 +251,29 @@ def test_a_broken_answer_is_a_failure_for_the_scheduler_to_retry(pool):
     [(_, error, worker)] = poll_until(pool, 1)
     assert isinstance(error, WorkerError) and "1 results for 2 trials" in str(error)
     assert worker == "/w_0"
+
+
+@pytest.mark.parametrize(("edit", "problem"), [
+    (lambda rs: setattr(rs[1].target, "x", 9.0), "result 1 of robot-3/iter-0/brains-0-1: it "
+                                                 "is brain 0 toward (9.0, 8.66), the request's "
+                                                 "is brain 0 toward (-5.0, 8.66)"),
+    (lambda rs: setattr(rs[2], "brain_index", 0), "result 2 of robot-3/iter-0/brains-0-1: it "
+                                                  "is brain 0"),
+    (lambda rs: setattr(rs[0].path[3], "x", float("nan")), "its path is not finite"),
+    (lambda rs: rs[0].path.pop(), "5 path samples for a ok trial of 1 s"),
+    (lambda rs: setattr(rs[0].path[2], "t", 0.5), "not every sample period from t = 0"),
+    (lambda rs: setattr(rs[0], "sample_period", 0.1), "sample period 0.1 s, not 0.2 s"),
+])
+def test_an_answer_that_is_not_what_a_sim_node_gives_is_a_failure_to_retry(pool, edit,
+                                                                           problem):
+    """A worker of another version, a broken one or an impostor: its paths are not recorded,
+    the request goes to another worker."""
+    pool.submit(1, batch(2))
+    fut = pool.workers[0].client.futures[0]
+    fut._result = answer(fut.request)
+    edit(fut._result.results)
+    [(_, error, _)] = poll_until(pool, 1)
+    assert isinstance(error, WorkerError) and problem in str(error), str(error)
 
 
 def test_requests_go_to_the_least_busy_worker_up_to_the_depth(pool):

@@ -32,7 +32,7 @@ from tol_msgs.srv import RunTrials
 from tol_controller.messages import body_to_msg, brain_to_msg
 from tol_evolution.run.assessment import Batch
 from tol_evolution.run.scheduler import NotServed
-from tol_sim.outcome import STATUS_INVALID, TrialOutcome, outcome_from_result
+from tol_sim.outcome import SAMPLE_PERIOD, STATUS_INVALID, TrialOutcome, outcome_from_result
 from tol_sim.worker_pool import start_worker
 
 SERVICE_TYPE = "tol_msgs/srv/RunTrials"
@@ -64,7 +64,32 @@ def outcomes_from(batch: Batch, response: RunTrials.Response) -> list[TrialOutco
                 for _ in batch.brains for target in batch.targets]
     if len(response.results) != batch.size:
         raise WorkerError(f"{len(response.results)} results for {batch.size} trials")
-    return [outcome_from_result(r) for r in response.results]
+    outcomes = [outcome_from_result(r) for r in response.results]
+    for k, (r, out) in enumerate(zip(response.results, outcomes, strict=True)):
+        if problem := result_problem(batch, k, r.brain_index, out):
+            raise WorkerError(f"result {k} of {batch.label}: {problem}")
+    return outcomes
+
+
+def result_problem(batch: Batch, k: int, brain_index: int, out: TrialOutcome) -> str:
+    """What is wrong with the k-th result of a worker's answer to ``batch`` ('' if nothing):
+    a worker of another version, a broken one or an impostor on the graph must not slip a
+    path into the run that its own sim_node would not give."""
+    n_t = len(batch.targets)
+    if brain_index != k // n_t or out.target != tuple(batch.targets[k % n_t]):
+        return (f"it is brain {brain_index} toward {out.target}, the request's is brain "
+                f"{k // n_t} toward {tuple(batch.targets[k % n_t])}")
+    if out.sample_period != SAMPLE_PERIOD:
+        return f"sample period {out.sample_period!r} s, not {SAMPLE_PERIOD:g} s"
+    full = round(batch.duration / SAMPLE_PERIOD) + 1
+    path = out.path
+    if not np.isfinite(path).all():
+        return "its path is not finite"
+    if len(path) > full or (out.ok and len(path) != full):
+        return f"{len(path)} path samples for a {out.status} trial of {batch.duration:g} s"
+    if len(path) and np.abs(path[:, 0] - SAMPLE_PERIOD * np.arange(len(path))).max() > 1e-6:
+        return "its path samples are not every sample period from t = 0"
+    return ""
 
 
 @dataclass
