@@ -201,7 +201,22 @@ def test_exponent_notation_reads_as_a_number(tmp_path: Path):
     ({"physics": {"frction": 0.5}}, "unknown key physics.frction (did you mean friction?)"),
     ({"physics": {"gravity_vector": [0, 0, -9.81]}}, "unknown key physics.gravity_vector"),
     ({"controller": {"rate": 8}}, "unknown key controller.rate"),
-    ({"learning": {"population": 2}}, "learning.population: must be an integer >= 3, got 2"),
+    ({"learning": {"population": 2}}, "learning.population: must be an integer >= 3 and <= "
+                                      "10000, got 2"),
+    # Sizes that would exhaust memory or build what the simulator cannot (10**9 robots hung
+    # the run at its start; 100000 modules raised a BodyError traceback from the run).
+    ({"evolution": {"population": 10**9}}, "evolution.population: must be an integer >= 2 "
+                                           "and <= 10000, got 1000000000"),
+    ({"evolution": {"offspring": 10001}}, "evolution.offspring: must be an integer >= 1 and "
+                                          "<= 10000"),
+    ({"learning": {"iterations": 10**6}}, "learning.iterations: must be an integer >= 0 and "
+                                          "<= 10000"),
+    ({"genome": {"max_modules": 100000}}, "genome.max_modules: must be an integer >= 1 and <= "
+                                          "200, got 100000"),
+    # The servo model updates every whole number of physics steps (a traceback from the run).
+    ({"physics": {"physics_rate": 1e6}}, "physics.physics_rate: the servo period of 0.00833333 "
+                                         "s is not a whole number of physics steps at 1e+06 Hz"),
+    ({"physics": {"servo_rate": 7.0}}, "physics.servo_rate: the servo period of 0.142857 s"),
     ({"evolution": {"population": 10.5}}, "evolution.population: must be an integer"),
     ({"evolution": {"mutation_prob": "high"}}, "evolution.mutation_prob: must be a probability"),
     ({"evolution": {"crossover_prob": 1.2}}, "evolution.crossover_prob: must be a probability"),

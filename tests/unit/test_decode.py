@@ -130,6 +130,22 @@ def test_a_module_whose_cell_is_taken_is_not_placed_and_its_branch_ends():
     assert len(set(cells(body))) == 14
 
 
+def test_past_the_simulators_hinge_limit_the_better_of_brick_and_empty_is_placed():
+    """Hinges score highest everywhere: 127 of them (PyBullet's 128 links), then bricks, or
+    nothing where empty scores above brick; either way a body the simulator can build."""
+    from tol_controller.body import MAX_HINGES, MAX_MODULES
+
+    then_brick = decode_body(constant_body(0.1, 0.9, -0.5, -0.3, 0.3), max_modules=MAX_MODULES)
+    assert len(then_brick.joints) == MAX_HINGES and len(then_brick.modules) == MAX_MODULES
+    kinds = [m.type for m in then_brick.modules[1:]]
+    assert kinds == [HINGE] * MAX_HINGES + [BRICK] * (MAX_MODULES - 1 - MAX_HINGES)
+    then_empty = decode_body(constant_body(-0.5, 0.9, 0.1, -0.3, 0.3), max_modules=MAX_MODULES)
+    assert [m.type for m in then_empty.modules[1:]] == [HINGE] * MAX_HINGES
+    with pytest.raises(ValueError, match=f"max_modules: must be an integer >= 1 and <= "
+                                         f"{MAX_MODULES}"):
+        decode_body(ALWAYS_BRICK, max_modules=MAX_MODULES + 1)
+
+
 def test_max_modules_counts_the_core():
     assert len(decode_body(ALWAYS_BRICK, max_modules=1).modules) == 1
     assert cells(decode_body(ALWAYS_BRICK, max_modules=3)) == [(0, 0, 0), (0, 1, 0), (0, -1, 0)]

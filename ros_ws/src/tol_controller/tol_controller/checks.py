@@ -55,12 +55,16 @@ def is_real(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
-def require_int(name: str, value: Any, minimum: int | None = None) -> int:
-    """``value`` as an int if it is an integer (not a bool) >= ``minimum``."""
+def require_int(name: str, value: Any, minimum: int | None = None,
+                maximum: int | None = None) -> int:
+    """``value`` as an int if it is an integer (not a bool) >= ``minimum`` and <=
+    ``maximum``."""
     ok = isinstance(value, numbers.Integral) and not isinstance(value, bool)
-    if not ok or (minimum is not None and value < minimum):
-        raise fail(name, "an integer" + (f" >= {minimum}" if minimum is not None else ""),
-                   value)
+    if not ok or (minimum is not None and value < minimum) or (
+            maximum is not None and value > maximum):
+        bounds = [f">= {minimum}"] * (minimum is not None) + [f"<= {maximum}"] * (
+            maximum is not None)
+        raise fail(name, "an integer" + (f" {' and '.join(bounds)}" if bounds else ""), value)
     return int(value)
 
 

@@ -80,6 +80,8 @@ class PhysicsSettings:
                              f"({self.physics_rate:g} Hz), or PyBullet's per-step gain would "
                              f"exceed 1, got {self.servo_tracking:g} 1/s")
         require_int("solver_iterations", self.solver_iterations, 1)
+        # The servo model updates every whole number of physics steps (World._servo_update).
+        self.steps_per(1.0 / self.servo_rate, "the servo period")
 
     @property
     def dt(self) -> float:

@@ -5,8 +5,9 @@ breadth-first (a FIFO of (placed module, face), faces in body.FACES order); for 
 queried at the candidate cell (x, y, z) and tree depth (the core is depth 0); the highest of the
 brick / hinge / empty scores picks the module and the higher of the 0° / 90° scores its
 rotation. A candidate whose cell is taken is not placed (its branch ends); growth stops at
-``max_modules`` modules, the core included. Ties go to the first listed (brick, hinge, empty;
-0°, 90°).
+``max_modules`` modules, the core included (at most body.MAX_MODULES). Ties go to the first
+listed (brick, hinge, empty; 0°, 90°). Past body.MAX_HINGES hinges (the simulator's limit) a
+hinge is not a choice: the better of brick and empty wins.
 
 Brain (paper, "Genotype of brain"): the CPPN's inputs are the grid cells of two joints; a joint's
 internal weight is the output at (cell_i, cell_i), a neighbour pair's coupling the output at
@@ -31,11 +32,13 @@ from tol_controller.body import (
     CORE,
     FACES,
     HINGE,
+    MAX_HINGES,
     Body,
     child_orientation,
     face_cell,
     parse_body,
 )
+from tol_controller.body import MAX_MODULES as BODY_MAX_MODULES
 from tol_controller.brain import Brain
 from tol_controller.checks import require_choice, require_int
 from tol_evolution.genome.cppn import Genome, NeatParams
@@ -139,7 +142,7 @@ def decode_body(genome: Genome, max_modules: int = MAX_MODULES, choose: str = "h
                 name: str = "") -> Body:
     """Grow the body a body genome encodes (see the module docstring)."""
     _check_shape(genome, BODY_INPUTS, BODY_OUTPUTS, "body")
-    require_int("max_modules", max_modules, 1)
+    require_int("max_modules", max_modules, 1, BODY_MAX_MODULES)
     require_choice("choose", choose, CHOICES)
     tree: dict[str, Any] = {"type": CORE, "children": {}}
     cells = [(0, 0, 0)]
@@ -147,13 +150,18 @@ def decode_body(genome: Genome, max_modules: int = MAX_MODULES, choose: str = "h
     # (tree node, cell, orientation, depth, face) per open face.
     queue: deque[tuple[dict[str, Any], tuple[int, int, int], np.ndarray, int, str]] = deque(
         (tree, cells[0], np.eye(3), 0, face) for face in FACES[CORE])
+    hinges = 0
     while queue and len(cells) < max_modules:
         node, cell, orientation, depth, face = queue.popleft()
         candidate = face_cell(cell, orientation, face)
         if candidate in occupied:
             continue
         scores = genome.activate([*candidate, depth + 1])
-        module_type = BODY_TYPES[_pick(scores[:3], choose)]
+        kinds = np.array(scores[:3], dtype=float)
+        if hinges == MAX_HINGES:   # the simulator's limit: the best of the other two choices
+            kinds[BODY_TYPES.index(HINGE)] = -np.inf if choose == "highest" else np.inf
+        module_type = BODY_TYPES[_pick(kinds, choose)]
+        hinges += module_type == HINGE
         if module_type is None:
             continue
         rotation = BODY_ROTATIONS[_pick(scores[3:], choose)]

@@ -49,6 +49,10 @@ CrossoverFn = Callable[[Any, Any, np.random.Generator, bool], Any]
 MutateFn = Callable[[Any, np.random.Generator], Any]
 
 
+# Robots per generation at most (population and offspring alike; the paper's: 100 and 50).
+MAX_POPULATION = 10_000
+
+
 @dataclass(frozen=True)
 class EAParams:
     """Outer-loop parameters; defaults are the paper's Table 2 (mu = 100, lambda = 50)."""
@@ -63,8 +67,10 @@ class EAParams:
 
     def __post_init__(self) -> None:
         """Validate every field; the ValueError starts with the field's name."""
-        require_int("population", self.population, 2)   # two distinct parents per child
-        require_int("offspring", self.offspring, 1)
+        # two distinct parents per child; at most MAX_POPULATION robots a generation (each is
+        # built, decoded and kept in memory: a typo of 10**9 must not exhaust it)
+        require_int("population", self.population, 2, MAX_POPULATION)
+        require_int("offspring", self.offspring, 1, MAX_POPULATION)
         require_int("generations", self.generations, 0)
         require_int("tournament", self.tournament, 1)
         for name in ("crossover_prob", "mutation_prob"):

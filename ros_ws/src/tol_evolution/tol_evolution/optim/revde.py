@@ -50,6 +50,10 @@ from tol_controller.checks import (
     require_probability,
 )
 
+# Brains per learning iteration, and iterations, at most (a robot learns from at most
+# MAX_BRAINS x (MAX_BRAINS + 1) brains; the paper's: 10 x 11).
+MAX_BRAINS = 10_000
+
 
 @dataclass(frozen=True)
 class RevDEParams:
@@ -84,8 +88,10 @@ class RevDEParams:
         """Validate every field; the ValueError starts with the field's name (the experiment
         config prefixes it with ``learning.``)."""
         for name, minimum in (("population", 3), ("neighbours", 1), ("iterations", 0)):
-            # population >= 3: one triplet at least
-            object.__setattr__(self, name, require_int(name, getattr(self, name), minimum))
+            # population >= 3: one triplet at least; at most MAX_BRAINS brains per iteration
+            # and iterations (the paper: 10 x 10 after the first 10)
+            object.__setattr__(self, name, require_int(name, getattr(self, name), minimum,
+                                                       MAX_BRAINS))
         object.__setattr__(self, "scaling",
                            require_number("scaling", self.scaling, 0, strict=True))
         object.__setattr__(self, "crossover", require_probability("crossover", self.crossover))

@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from tol_controller.body import MAX_MODULES as BODY_MAX_MODULES
 from tol_controller.checks import (
     is_real,
     require_bool,
@@ -107,7 +108,7 @@ class GenomeParams:
 
     def __post_init__(self) -> None:
         """Validate every field; the ValueError starts with the field's name."""
-        require_int("max_modules", self.max_modules, 1)
+        require_int("max_modules", self.max_modules, 1, BODY_MAX_MODULES)
         require_choice("choose", self.choose, CHOOSE_RULES)
         try:
             scale = GaitScale.of(self.gait_scale)
