@@ -92,3 +92,9 @@ def test_analyze_refuses_a_folder_with_no_runs(tmp_path):
     assert "no runs" in out.stderr and str(tmp_path) in out.stderr
     out = ros2("run", "tol_evolution", "analyze", str(tmp_path / "missing"))
     assert out.returncode == 2 and "does not exist" in out.stderr
+    (tmp_path / "notes.txt").write_text("mine")
+    out = ros2("run", "tol_analysis", "analyze", str(tmp_path), "--out",
+               str(tmp_path / "notes.txt"))
+    assert out.returncode == 2 and "notes.txt is a file, not a folder for the report" in (
+        out.stderr), out.stderr[-2000:]
+    assert (tmp_path / "notes.txt").read_text() == "mine"

@@ -200,6 +200,30 @@ def test_resuming_a_finished_run_replays_every_trial_and_records_none(learning_r
     assert [s.channels[m.channel_id].topic for _, m in s.messages] == ["/events"]
 
 
+def test_a_run_whose_run_json_was_lost_resumes_from_the_config_its_bag_records(learning_run,
+                                                                                tmp_path):
+    src, summary = learning_run
+    out = copy_run(src, tmp_path / "run")
+    original = (out / "run.json").read_text()
+    (out / "run.json").unlink()
+    with pytest.raises(RunError, match=r"holds a run with another mode, seed or config; "
+                                       r"resume it with the same ones \(see .*bag\)"):
+        run_once(out, seed=2, resume=True, backend=StopAtGeneration(0))
+    resumed = run_once(out, resume=True, backend=StopAtGeneration(0))   # nothing to simulate
+    assert resumed["trials_replayed"] == summary["trials"]
+    assert (out / "run.json").read_text() == original
+
+
+def test_a_run_with_neither_run_json_nor_a_recorded_config_is_not_resumed(learning_run,
+                                                                         tmp_path):
+    out = copy_run(learning_run[0], tmp_path / "run")
+    (out / "run.json").unlink()
+    (out / "bag" / "bag_0.mcap").write_bytes(b"")
+    with pytest.raises(RunError, match=r"run.json is missing and .*bag does not record the "
+                                       r"run's config either: it cannot be resumed"):
+        run_once(out, resume=True, backend=StopAtGeneration(0))
+
+
 def test_a_stopped_run_resumed_ends_where_an_uninterrupted_one_would(learning_run, tmp_path):
     src, summary = learning_run
     out = tmp_path / "run"

@@ -30,10 +30,15 @@ def analyze(paths: list[str], out: Path | None = None, render_robots: bool = Tru
     from tol_analysis.report import write_report
     from tol_analysis.stats import research_questions
 
+    out = Path(out) if out is not None else Path(paths[0]) / "analysis"
+    if out.exists() and not out.is_dir():
+        raise AnalysisError(f"--out {out} is a file, not a folder for the report")
     runs = load_runs(paths)
     groups = group_by_mode(runs)
-    out = Path(out) if out is not None else Path(paths[0]) / "analysis"
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise AnalysisError(f"--out {out}: cannot make the folder ({exc.strerror})") from None
     figures = make_figures(groups, out, render_robots=render_robots, videos=videos)
     stats = research_questions(groups)
     return write_report(groups, figures, stats, out)

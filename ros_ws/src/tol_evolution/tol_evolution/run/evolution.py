@@ -151,13 +151,10 @@ class EvolutionRun:
         existing = bag_files(bag) if bag.is_dir() else []   # lock() refused them unless resume
         run: Any = None
         if self.resume and existing:
-            try:
-                recorded = json.loads(run_file.read_text()) if run_file.exists() else None
-            except ValueError as exc:
-                raise RunError(f"{run_file} is not JSON ({exc}): it cannot be resumed") from None
+            recorded, source = self._recorded_run(run_file, bag)
             if not same_run_file(recorded, self.run_info, self.cfg):
                 raise RunError(f"{self.out} holds a run with another mode, seed or config; "
-                               f"resume it with the same ones (see {run_file})")
+                               f"resume it with the same ones (see {source})")
             repaired = []
             for f in existing:
                 try:
@@ -182,6 +179,24 @@ class EvolutionRun:
                         + "".join(f"; {note}" for note in repaired))
         return writer
 
+    @staticmethod
+    def _recorded_run(run_file: Path, bag: Path) -> tuple[Any, Path]:
+        """What a run directory says its run is, and where it says so: run.json, or the bag's
+        /config record when run.json was lost (the bag records the same at its start)."""
+        if run_file.exists():
+            try:
+                return json.loads(run_file.read_text()), run_file
+            except ValueError as exc:
+                raise RunError(f"{run_file} is not JSON ({exc}): it cannot be resumed") from None
+        try:
+            config = dict(read_run(bag).config)
+        except BagError:
+            config = {}
+        if not config:
+            raise RunError(f"{run_file} is missing and {bag} does not record the run's config "
+                           f"either: it cannot be resumed")
+        config.pop("versions", None)
+        return config, bag
     def lock(self) -> None:
         """Claim the run directory for this process (an flock on OUT/run.lock, released when
         the run ends or the process does, even by kill -9): a second process on the same run
