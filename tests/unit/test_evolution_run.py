@@ -278,6 +278,36 @@ def test_a_batch_that_fails_on_every_worker_stops_the_run_clearly_and_keeps_its_
     assert trials(read_run(out)) == trials(read_run(src))
 
 
+def test_a_full_disk_stops_the_run_in_one_line_and_resume_ends_identical(learning_run,
+                                                                         tmp_path, monkeypatch):
+    """ENOSPC half way through the records: a RunError saying what happened and what is kept,
+    not an OSError traceback; once there is room, --resume ends as the uninterrupted run. (A
+    real full disk also cuts the bag short; that --resume repairs: test_recorder.)"""
+    from tol_evolution.bag import recorder
+
+    src, summary = learning_run
+    real_write, calls = recorder.BagWriter.write, [0]
+
+    def write(self, *args, **kwargs):
+        calls[0] += 1
+        if calls[0] >= summary["trials"] // 2:
+            raise OSError(28, "No space left on device")
+        return real_write(self, *args, **kwargs)
+
+    monkeypatch.setattr(recorder.BagWriter, "write", write)
+    out = tmp_path / "run"
+    with pytest.raises(RunError) as err:
+        run_once(out)
+    assert str(err.value).startswith(f"the run stopped: No space left on device (writing "
+                                     f"{out}). What reached {out / 'bag'} is kept")
+    assert "--resume goes on from there" in str(err.value)
+    monkeypatch.setattr(recorder.BagWriter, "write", real_write)
+    resumed = run_once(out, resume=True)
+    assert 0 < resumed["trials_replayed"] < summary["trials"]
+    assert resumed["best_fitness"] == summary["best_fitness"]
+    assert trials(read_run(out)) == trials(read_run(src))
+
+
 class BrokenBody(InProcessBackend):
     """Robot 0's body cannot be simulated (a worker answers 'invalid' for all its trials)."""
 

@@ -179,6 +179,16 @@ class EvolutionRun:
                         + "".join(f"; {note}" for note in repaired))
         return writer
 
+    def _stopped(self, why: str, written: bool = True) -> str:
+        """What a run that cannot go on says: why, and what of its records is kept (all of
+        them, or with ``written`` False what reached the disk: the bag could not be written)."""
+        kept = (f"Everything recorded so far is kept in {self.out / 'bag'} "
+                f"({self._new_trials} trials this session)" if written else
+                f"What reached {self.out / 'bag'} is kept (of {self._new_trials} trials this "
+                f"session, those of the last chunk may be lost)")
+        return (f"the run stopped: {why}. {kept}; once the cause is fixed, --resume goes on from "
+                f"there")
+
     @staticmethod
     def _recorded_run(run_file: Path, bag: Path) -> tuple[Any, Path]:
         """What a run directory says its run is, and where it says so: run.json, or the bag's
@@ -303,6 +313,7 @@ class EvolutionRun:
                               lambda scores: self._record_trials(writer, scores), on_event,
                               self.cache, progress=report,
                               brains_per_request=self.brains_per_request)
+        finished = False
         try:
             while not ea.done:
                 candidates = ea.ask()
@@ -334,13 +345,19 @@ class EvolutionRun:
                         ea.robots_built, self.evaluations, self.trials))
                     self.recorded_generations.add(ea.generation)
                 self.log(p.line())
+            finished = True
         except TrialsFailed as exc:
-            raise RunError(f"the run stopped: {exc}. Everything recorded so far is kept in "
-                           f"{self.out / 'bag'} ({self._new_trials} trials this session); once "
-                           f"the cause is fixed, --resume goes on from there") from None
+            raise RunError(self._stopped(str(exc))) from None
+        except OSError as exc:      # the disk is full, say: the bag cannot be written
+            raise RunError(self._stopped(f"{exc.strerror or exc} (writing {self.out})",
+                                         written=False)) from None
         finally:
             try:
                 writer.close()
+            except OSError as exc:
+                if finished:        # else the error on its way out tells; --resume repairs
+                    raise RunError(self._stopped(f"{exc.strerror or exc} (closing "
+                                                 f"{self.out / 'bag'})", written=False)) from None
             finally:
                 self.unlock()
         best, best_f = ea.best
