@@ -99,6 +99,13 @@ def test_demo_refuses_what_it_cannot_walk_before_any_node_starts(options, error,
     assert error in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("distance", ["-1", "0", "inf"])
+def test_evaluate_refuses_a_target_distance_that_is_not_positive(distance, capsys):
+    # -1 m at 0 degrees would have been a target at 180 degrees, scored as 0 degrees.
+    assert exit_code(evaluate.main, ["spider", "--distance", distance, "--duration", "1"]) == 2
+    assert "distance: must be a finite number > 0" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("duration", ["1e307", "1e9", "-1", "nan"])
 def test_evaluate_refuses_a_duration_out_of_range(duration, capsys):
     assert exit_code(evaluate.main, ["spider", "--duration", duration]) == 2

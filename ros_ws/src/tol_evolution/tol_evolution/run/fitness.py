@@ -81,7 +81,8 @@ class TargetScore:
 def target_point(direction_rad: float, distance: float = TARGET_DISTANCE) -> tuple[float, float]:
     """(x, y) of the target at ``distance`` metres from the origin in ``direction_rad``."""
     angle = require_number("direction_rad", direction_rad)
-    radius = require_number("distance", distance)
+    # > 0: a negative distance would put the target on the opposite side of its direction
+    radius = require_number("distance", distance, 0, strict=True)
     return (radius * math.cos(angle), radius * math.sin(angle))
 
 
