@@ -121,6 +121,21 @@ def test_bad_arguments_are_one_line_and_exit_code_2(tmp_path):
     assert script.said[-1].startswith("calibrate: joints.joint_front: missing")
 
 
+@pytest.mark.parametrize(("where", "problem"), [
+    ("a_file/x.yaml", "no folder {tmp}/a_file (it is a file)"),
+    ("missing/x.yaml", "no folder {tmp}/missing"),
+    ("", "is a folder, not a file"),
+])
+def test_a_calibration_file_that_cannot_be_written_is_refused_before_the_session(
+        tmp_path, where, problem):
+    (tmp_path / "a_file").write_text("mine")
+    script = Script()                   # no answer may be asked for
+    out = tmp_path / where if where else tmp_path
+    assert main(["--robot", "spider", "--backend", "dry", "--out", str(out)], ask=script.ask,
+                say=script.say) == 2
+    assert script.said[-1] == f"calibrate: --out {out}: {problem.format(tmp=tmp_path)}"
+
+
 def test_the_direction_the_prompts_name_is_the_simulators(example_body):
     """A positive angle in the simulator moves the part beyond each hinge the way the
     calibration prompt says, so a calibrated robot bends as its brain was evolved to."""

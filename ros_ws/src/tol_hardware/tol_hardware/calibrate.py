@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -226,6 +227,18 @@ class CalibrationSession:
             self.cal = trial
 
 
+def out_problem(out: Path) -> str:
+    """Why the calibration file cannot be written at ``out`` ('' when it can)."""
+    if out.is_dir():
+        return "is a folder, not a file"
+    parent = out.parent
+    if not parent.is_dir():
+        return f"no folder {parent}" + (" (it is a file)" if parent.exists() else "")
+    if not os.access(parent, os.W_OK):
+        return f"the folder {parent} is not writable"
+    return ""
+
+
 def main(argv: list[str] | None = None, ask: Callable[[str], str] = input,
          say: Callable[[str], None] = print) -> int:
     parser = argparse.ArgumentParser(
@@ -248,6 +261,8 @@ def main(argv: list[str] | None = None, ask: Callable[[str], str] = input,
         else:
             cal = default_calibration(body, args.backend or "pca9685")
         out = Path(args.out or f"{body.name}.calibration.yaml")
+        if problem := out_problem(out):   # before the session: a long one must not be lost
+            raise ValueError(f"--out {out}: {problem}")
         backend = open_backend(cal)
         session = CalibrationSession(body, cal, backend, ask=ask, say=say)
         try:
