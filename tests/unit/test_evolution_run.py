@@ -177,8 +177,12 @@ class StopAtGeneration(InProcessBackend):
 
     def submit(self, ticket, batch) -> None:
         if batch.generation >= self.generation:
-            raise Stop
-        super().submit(ticket, batch)
+            self.reached(ticket)
+        else:
+            super().submit(ticket, batch)
+
+    def reached(self, ticket) -> None:
+        raise Stop
 
 
 def test_resuming_a_finished_run_replays_every_trial_and_records_none(learning_run, tmp_path):
@@ -245,18 +249,11 @@ def test_a_stopped_run_resumed_ends_where_an_uninterrupted_one_would(learning_ru
     assert [g.generation for g in whole.generations] == [0, 1]
 
 
-class DyingFrom(InProcessBackend):
+class DyingFrom(StopAtGeneration):
     """Every worker dies on every request from ``generation`` on (a request that kills it)."""
 
-    def __init__(self, generation: int) -> None:
-        super().__init__(TrialRunner())
-        self.generation = generation
-
-    def submit(self, ticket, batch) -> None:
-        if batch.generation >= self.generation:
-            self._done.append((ticket, RuntimeError("worker /w_0 died (exit code -9)"), "/w_0"))
-        else:
-            super().submit(ticket, batch)
+    def reached(self, ticket) -> None:
+        self._done.append((ticket, RuntimeError("worker /w_0 died (exit code -9)"), "/w_0"))
 
 
 def test_a_batch_that_fails_on_every_worker_stops_the_run_clearly_and_keeps_its_trials(
