@@ -51,7 +51,7 @@ class FakeClient:
 
 class FakeNode:
     def __init__(self):
-        self.clients, self.destroyed, self.warnings = [], [], []
+        self.clients, self.destroyed, self.warnings, self.infos = [], [], [], []
         self.subscriptions = {}
         self.services: dict[str, float] = {}  # worker name -> when its service shows up
 
@@ -85,6 +85,9 @@ class FakeNode:
         class Log:
             def warning(self, text):
                 node.warnings.append(text)
+
+            def info(self, text):
+                node.infos.append(text)
 
         return Log()
 
@@ -140,6 +143,50 @@ def test_discovery_waits_for_min_workers_whose_services_show_up_late():
     assert patient.discover(wait=0.1, min_workers=2, timeout=5.0) == ["/host_a_0",
                                                                        "/host_b_0"]
     assert time.monotonic() - now < 3.0  # it stops waiting once both are found
+
+
+class SlowSettingsNode(FakeNode):
+    """Its workers' get_parameters services show up ``late`` s after it is made (discovery
+    through a server, a loaded host), then answer ``answer``."""
+
+    def __init__(self, late: float, answer):
+        super().__init__()
+        self.late, self.answer, self.made = late, answer, time.monotonic()
+
+    def create_client(self, _type, name):
+        client = super().create_client(_type, name)
+        if name.endswith("/get_parameters"):
+            client.service_is_ready = lambda: time.monotonic() - self.made > self.late
+
+            def call_async(request):
+                fut = FakeFuture(request)
+                fut._result = self.answer
+                return fut
+
+            client.call_async = call_async
+        return client
+
+
+def test_a_worker_whose_settings_come_in_late_is_asked_again_not_left_out():
+    node = SlowSettingsNode(late=0.8, answer=values(240.0))
+    node.services = {"/host_b_0": 0.0}
+    pool = RosWorkers(node, spin=lambda node, t: time.sleep(t))
+    pool.settings_timeout = 0.3
+    assert pool.discover(wait=0.1, expected={"physics_rate": 240.0}, min_workers=1,
+                         timeout=5.0) == ["/host_b_0"]
+    assert [w for w in node.warnings if "/host_b_0 not used yet" in w and "asking again" in w]
+    assert pool.left_out == [] and "worker /host_b_0: its settings read at last" in node.infos
+
+
+def test_a_worker_whose_settings_never_come_is_named_when_discovery_gives_up():
+    node = SlowSettingsNode(late=1e9, answer=values(240.0))
+    node.services = {"/host_b_0": 0.0}
+    pool = RosWorkers(node, spin=lambda node, t: time.sleep(t))
+    pool.settings_timeout = 0.2
+    with pytest.raises(WorkerError, match=r"found 0 of the 1 workers asked for in 1 s of "
+                                          r"discovery: none; left out: /host_b_0"):
+        pool.discover(wait=0.1, expected={"physics_rate": 240.0}, min_workers=1, timeout=1.0)
+    assert len([w for w in node.warnings if "not used yet" in w]) == 1   # said once
 
 
 def test_discovery_short_of_min_workers_says_what_it_found():

@@ -201,6 +201,10 @@ class RosWorkers:
         self._needs: dict[str, float] = {}
         self._checks: dict[str, _Check] = {}
         self._rejected: set[str] = set()
+        # Found, but their settings could not be read in settings_timeout s (discovery through
+        # a server, or a loaded host, can be slow): asked again at the next scan, not rejected.
+        self._unread: set[str] = set()
+        self.settings_timeout = 10.0
         self._looking = False
         self._last_scan = 0.0
         self.rediscover_every = 2.0
@@ -289,8 +293,8 @@ class RosWorkers:
     @property
     def left_out(self) -> list[str]:
         """Workers found on the graph but not used (their settings or limits are not the
-        run's; the log says why for each)."""
-        return sorted(self._rejected)
+        run's, or could not be read yet; the log says why for each)."""
+        return sorted(self._rejected | (self._unread - {w.name for w in self.workers}))
 
     def _scan(self) -> None:
         """Start checking every RunTrials service on the graph not known yet."""
@@ -325,15 +329,19 @@ class RosWorkers:
                     self.node.get_logger().warning(f"worker {name} not used: {problem}")
                 else:
                     self._add_found(name)
-            elif now - check.since > 10.0:
+            elif now - check.since > self.settings_timeout:
                 self.node.destroy_client(check.client)
-                del self._checks[name]
-                self._rejected.add(name)
-                self.node.get_logger().warning(
-                    f"worker {name} not used: its settings could not be read in 10 s (no "
-                    f"{name}/sim_node/get_parameters service)")
+                del self._checks[name]          # the next scan asks again
+                if name not in self._unread:
+                    self._unread.add(name)
+                    self.node.get_logger().warning(
+                        f"worker {name} not used yet: its settings could not be read in "
+                        f"{self.settings_timeout:g} s (no {name}/sim_node/get_parameters "
+                        f"service so far); asking again")
 
     def _add_found(self, name: str) -> None:
+        if name in self._unread:
+            self.node.get_logger().info(f"worker {name}: its settings read at last")
         w = _Worker(name, self.node.create_client(RunTrials, f"{name}/run_trials"))
         self._watch(w)
         self.workers.append(w)
