@@ -249,8 +249,9 @@ def test_when_every_worker_refuses_the_runs_requests_as_beyond_its_limits_the_ru
     pool.submit(1, batch())
     for w in pool.workers:
         w.client.futures[0]._result = limit_refusal()
-    with pytest.raises(WorkerError, match=r"no worker can serve this run's requests: every one "
-                                          r"refused them as beyond its limits \(e.g. /w_1: "):
+    with pytest.raises(WorkerError, match=r"no worker can serve this run's requests: none is "
+                                          r"left \(the last, /w_1: it refused a request as "
+                                          r"beyond its limits: "):
         poll_until(pool, 2)
 
 
@@ -321,6 +322,36 @@ def test_an_answer_that_is_not_what_a_sim_node_gives_is_a_failure_to_retry(pool,
     edit(fut._result.results)
     [(_, error, _)] = poll_until(pool, 1)
     assert isinstance(error, WorkerError) and problem in str(error), str(error)
+
+
+def test_a_worker_answering_garbage_is_dropped_before_it_can_end_the_run(pool):
+    """It answers at once, so it is always the least busy: counted as failed attempts, its
+    broken answers would draw every retry of a batch and end the run after max_retries. They
+    are not counted (NotServed), and after two in a row the worker is no longer used."""
+    bad, good = pool.workers
+    for ticket in range(2):
+        pool.submit(ticket, batch())             # 0 -> /w_0, 1 -> /w_1
+    bad.client.futures[0]._result = answer(bad.client.futures[0].request, n=1)
+    [(_, first, _)] = poll_until(pool, 1)
+    assert isinstance(first, NotServed) and isinstance(first, WorkerError)
+    assert not bad.unfit                         # one broken answer: still used
+    pool.submit(2, batch())                      # the least busy: /w_0 again
+    bad.client.futures[1]._result = answer(bad.client.futures[1].request, n=1)
+    [(_, second, worker)] = poll_until(pool, 1)
+    assert isinstance(second, NotServed) and worker == "/w_0"
+    assert bad.unfit.startswith("its last 2 answers were broken (the last: 1 results for 2")
+    pool.submit(3, batch())
+    assert len(good.calls) == 2 and not bad.calls
+
+
+def test_a_good_answer_between_broken_ones_keeps_the_worker(pool):
+    w = pool.workers[0]
+    for k in range(3):                            # broken, good, broken: never two in a row
+        pool.submit(k, batch())                   # both idle: the first worker takes it
+        fut = w.client.futures[-1]
+        fut._result = answer(fut.request, n=None if k == 1 else 1)
+        poll_until(pool, 1)
+    assert len(w.client.futures) == 3 and not w.unfit and w.broken == 1
 
 
 def test_requests_go_to_the_least_busy_worker_up_to_the_depth(pool):

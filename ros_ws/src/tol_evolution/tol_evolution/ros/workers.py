@@ -42,6 +42,17 @@ class WorkerError(RuntimeError):
     """A batch that a worker could not answer (died, timed out, broke the protocol)."""
 
 
+class BrokenAnswer(WorkerError, NotServed):
+    """A worker's answer that is not what a sim_node gives (wrong count, order, paths): the
+    request goes to another worker without counting as a failed attempt -- a worker answering
+    garbage at once would otherwise draw every retry of a batch and end the run -- and after
+    BROKEN_ANSWERS in a row the worker is no longer used."""
+
+
+# Broken answers in a row after which a worker is no longer used.
+BROKEN_ANSWERS = 2
+
+
 def batch_request(batch: Batch) -> RunTrials.Request:
     req = RunTrials.Request()
     req.request = TrialRequest(id=batch.label, body=body_to_msg(batch.body),
@@ -154,7 +165,8 @@ class _Worker:
     busy_since: float = 0.0        # when its oldest request in flight was sent
     away: bool = False             # found on the graph, then silent: unused until heard again
     unfit: str = ""                # why it is no longer used: it refused the run's requests as
-                                   # beyond its limits
+                                   # beyond its limits, or its answers are broken
+    broken: int = 0                # broken answers in a row
 
     def __post_init__(self) -> None:
         self.base = self.base or self.name
@@ -426,12 +438,18 @@ class RosWorkers:
                     try:
                         self._done.append((ticket, outcomes_from(call.batch,
                                                                  call.future.result()), w.name))
+                        w.broken = 0
                     except NotServed as exc:
                         self._done.append((ticket, exc, w.name))
-                        self._unfit(w, str(exc))
+                        self._unfit(w, f"it refused a request as beyond its limits: {exc}")
                         break              # its other requests were handed back with it
                     except Exception as exc:  # noqa: BLE001 - a broken answer is a failure
-                        self._done.append((ticket, WorkerError(f"bad answer: {exc}"), w.name))
+                        self._done.append((ticket, BrokenAnswer(f"bad answer: {exc}"), w.name))
+                        w.broken += 1
+                        if w.broken >= BROKEN_ANSWERS:
+                            self._unfit(w, f"its last {w.broken} answers were broken (the "
+                                           f"last: {exc})")
+                            break
             dead = w.process is not None and w.process.poll() is not None
             if w.calls and dead:
                 self._fail_all(w, WorkerError(f"worker {w.name} died (exit code "
@@ -450,23 +468,21 @@ class RosWorkers:
         return done
 
     def _unfit(self, w: _Worker, why: str) -> None:
-        """Stop using a worker that refused a request of the run as beyond its limits (its
-        other requests go elsewhere, uncounted); WorkerError when no worker is left that
-        might serve: the run cannot go on, and says why rather than wait."""
+        """Stop using a worker that cannot serve the run (beyond its limits, or broken
+        answers): its other requests go elsewhere, uncounted. WorkerError when no worker is
+        left that might serve: the run cannot go on, and says why rather than wait."""
         if not w.unfit:
             w.unfit = why
-            self.node.get_logger().warning(f"worker {w.name} not used: it refused a request "
-                                           f"as beyond its limits: {why}")
+            self.node.get_logger().warning(f"worker {w.name} not used: {why}")
         for ticket, call in w.calls.items():
             call.future.cancel()
             self._done.append((ticket, NotServed(f"worker {w.name} is not used: {why}"),
                                w.name))
         w.calls.clear()
         if all(x.unfit for x in self.workers):
-            raise WorkerError(f"no worker can serve this run's requests: every one refused "
-                              f"them as beyond its limits (e.g. {w.name}: {why}); start "
-                              f"workers whose max_duration, max_targets and "
-                              f"max_request_seconds allow them")
+            raise WorkerError(f"no worker can serve this run's requests: none is left (the last, "
+                              f"{w.name}: {why}); start workers that fit the run (their "
+                              f"settings, and limits that allow its requests)")
 
     def _hung(self, w: _Worker, now: float) -> str:
         """Why a worker with requests in flight counts as hung ('' when it does not)."""
