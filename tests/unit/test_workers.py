@@ -444,3 +444,61 @@ def test_workers_started_for_a_run_get_limits_that_allow_its_requests():
         "duration": 3600.0, "target_directions_deg": [2.4 * k for k in range(150)]}})
     assert [p for p in worker_params(wide) if p.startswith(limits)] == [
         "max_targets:=150", "max_request_seconds:=540000.0"]
+
+
+class AnsweringClient(FakeClient):
+    """Answers every request at once: a full path per trial, or with ``broken`` one result
+    short (what a worker of another version or a broken one might send)."""
+
+    def __init__(self, name: str, broken: bool):
+        super().__init__(name)
+        self.broken = broken
+
+    def call_async(self, request) -> FakeFuture:
+        fut = super().call_async(request)
+        n = len(request.request.brains) * len(request.request.targets)
+        fut._result = answer(request, n=n - 1 if self.broken else None)
+        return fut
+
+
+def run_over(bad: str | None):
+    """Three learning robots, the Scheduler over two answering workers (``bad`` broken)."""
+    from tol_evolution.optim.revde import RevDEkNN, RevDEParams
+    from tol_evolution.run.assessment import learning_batches
+    from tol_evolution.run.fitness import FitnessParams
+    from tol_evolution.run.scheduler import Scheduler
+
+    node = FakeNode()
+    node.create_client = lambda _type, name: AnsweringClient(name, broken=bad is not None
+                                                             and name.startswith(bad + "/"))
+    workers = SleepWorkers(node, spin=lambda node, t: time.sleep(t))
+    workers.spawn(2, [], prefix="/w")
+    workers.wait_ready(timeout=1.0)
+    events, scores = [], []
+    try:
+        params = RevDEParams(population=4, iterations=2)
+        tasks = {r: learning_batches(
+            r, 0, BODY, np.full(Brain.size_for(BODY), 0.1 * r), True,
+            lambda x0, r=r: RevDEkNN(x0, np.random.default_rng([5, r]), params),
+            [(10.0, 0.0), (-5.0, 8.66)], [0.0, 2.09], 1.0) for r in (1, 2, 3)}
+        scheduler = Scheduler(workers, FitnessParams(), scores.extend,
+                              lambda *event: events.append(event), max_retries=1,
+                              brains_per_request=1)
+        results = scheduler.run(tasks)
+    finally:
+        workers.close()
+    return results, scores, events, workers
+
+
+def test_a_run_with_a_worker_answering_garbage_ends_over_the_good_one():
+    """The end to end of the case above: the Scheduler (max_retries 1) over RosWorkers, one
+    worker answering every request at once with a result short, one good: the run ends as
+    over two good workers, the bad one dropped after two answers."""
+    reference, ref_scores, ref_events, _ = run_over(None)
+    results, scores, events, workers = run_over("/w_0")
+    assert {r: x.learned_fitness for r, x in results.items()} == {
+        r: x.learned_fitness for r, x in reference.items()}
+    assert len(scores) == len(ref_scores) and not ref_events
+    assert {s.key for s in scores} == {s.key for s in ref_scores}
+    assert workers.workers[0].unfit.startswith("its last 2 answers were broken")
+    assert len(events) == 2 and all(e[1] == "/w_0" for e in events)
