@@ -100,18 +100,11 @@ class SimNode(Node):
         self.path_length = require_int("path_length", p("path_length", 2000).value, 1)
         self._marker_period = 1.0 / publish_rate
         # What one run_trials request may ask for (refused up front, with the limit named).
-        lim = WORKER_LIMITS
+        # Counts (brains, targets) are integers >= 1, durations positive seconds.
         self.limits = {
-            "max_duration": require_number(
-                "max_duration", p("max_duration", lim["max_duration"]).value, 0, strict=True),
-            "max_brains": require_int("max_brains", p("max_brains", lim["max_brains"]).value,
-                                      1),
-            "max_targets": require_int("max_targets",
-                                       p("max_targets", lim["max_targets"]).value, 1),
-            "max_request_seconds": require_number(
-                "max_request_seconds",
-                p("max_request_seconds", lim["max_request_seconds"]).value, 0, strict=True),
-        }
+            name: require_int(name, p(name, default).value, 1) if isinstance(default, int)
+            else require_number(name, p(name, default).value, 0, strict=True)
+            for name, default in WORKER_LIMITS.items()}
         self.physics, self.control = physics, control
         self.steps_per_control = physics.steps_per(control.dt, "the control period")
         if self.lockstep:

@@ -157,8 +157,9 @@ def decode_body(genome: Genome, max_modules: int = MAX_MODULES, choose: str = "h
         if candidate in occupied:
             continue
         scores = genome.activate([*candidate, depth + 1])
-        kinds = np.array(scores[:3], dtype=float)
+        kinds = scores[:3]
         if hinges == MAX_HINGES:   # the simulator's limit: the best of the other two choices
+            kinds = np.array(kinds, dtype=float)
             kinds[BODY_TYPES.index(HINGE)] = -np.inf if choose == "highest" else np.inf
         module_type = BODY_TYPES[_pick(kinds, choose)]
         hinges += module_type == HINGE
