@@ -9,8 +9,7 @@ import pytest
 from support import chain_tree
 
 from tol_controller.body import parse_body
-from tol_controller.controller import JOINT_LIMIT
-from tol_controller.geometry import SERVO_MAX_VELOCITY
+from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_VELOCITY
 from tol_hardware.calibration import (
     PIGPIO_DEFAULT_PINS,
     Calibration,

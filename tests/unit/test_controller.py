@@ -13,12 +13,12 @@ import pytest
 from tol_controller.body import load_body, robots_dir
 from tol_controller.brain import Brain, BrainError
 from tol_controller.controller import (
-    JOINT_LIMIT,
     ControllerSettings,
     ControlStatus,
     TargetedLocomotionController,
 )
 from tol_controller.cpg import INITIAL_STATE, CpgNetwork
+from tol_controller.limits import JOINT_LIMIT
 from tol_controller.steering import AXIS, LEFT, RIGHT
 
 ROBOTS = ("spider", "snake", "gecko")

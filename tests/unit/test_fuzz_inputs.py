@@ -55,11 +55,11 @@ from tol_controller.body import (
 from tol_controller.brain import Brain, BrainError, load_brain, parse_brain
 from tol_controller.checks import require_finite_vector, require_number
 from tol_controller.controller import (
-    JOINT_LIMIT,
     ControllerSettings,
     ControlStatus,
     TargetedLocomotionController,
 )
+from tol_controller.limits import JOINT_LIMIT
 from tol_controller.lockstep import LockstepTicks, Tick
 from tol_controller.steering import yaw_from_quaternion
 

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from tol_controller.geometry import SERVO_MAX_VELOCITY
+from tol_controller.limits import SERVO_MAX_VELOCITY
 from tol_hardware.backends import DryBackend
 from tol_hardware.calibration import JointCalibration, default_calibration
 from tol_hardware.servo import (

@@ -15,13 +15,8 @@ import pytest
 from support import EXAMPLES, brick, core, hinge
 
 from tol_controller.body import load_body, parse_body, resolve_robot_file
-from tol_controller.controller import JOINT_LIMIT
-from tol_controller.geometry import (
-    COLOURS,
-    SERVO_MAX_EFFORT,
-    SERVO_MAX_VELOCITY,
-    layout,
-)
+from tol_controller.geometry import COLOURS, layout
+from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_EFFORT, SERVO_MAX_VELOCITY
 from tol_controller.urdf import inertial, main, robot_name, rpy, to_urdf
 from tol_sim.world import World
 

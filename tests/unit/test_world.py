@@ -10,8 +10,8 @@ import pybullet as pb
 import pytest
 
 from tol_controller.body import load_body, parse_body, robots_dir
-from tol_controller.controller import JOINT_LIMIT
 from tol_controller.geometry import CORE_SIZE, layout
+from tol_controller.limits import JOINT_LIMIT
 from tol_sim.world import PhysicsSettings, World
 
 ROBOTS = ("spider", "snake", "gecko")

@@ -21,10 +21,9 @@ from tol_controller.body import Body
 from tol_controller.brain import Brain
 from tol_controller.checks import require_choice, require_number
 from tol_controller.cpg import INTEGRATORS, CpgNetwork, system_matrix
+from tol_controller.limits import JOINT_LIMIT
 from tol_controller.steering import DEFAULT_EXPONENT, heading_error, steering_gains
 
-# Joint limit of the active hinge servo (SPEC-NOTES: +-45 degrees).
-JOINT_LIMIT = math.radians(45.0)
 # RK4 is stable for an oscillator of angular frequency w when |w| dt < 2.83 (2 sqrt 2).
 _RK4_STABILITY = 2.8
 

@@ -26,10 +26,6 @@ HINGE_FRAME_SIZE = (0.022, 0.03575, 0.010)
 HINGE_FRAME_MASS = 0.0017
 HINGE_SERVO_SIZE = (0.0245, 0.02575, 0.015)
 HINGE_SERVO_MASS = 0.009
-# The active hinge's servo: max effort (N m) and speed (rad/s).
-SERVO_MAX_EFFORT = 0.1766
-SERVO_MAX_VELOCITY = 5.236
-
 # Display colours (RGBA) by module type: the simulator's visuals, markers and the URDF.
 COLOURS = {CORE: (1.0, 0.85, 0.1, 1.0), BRICK: (0.2, 0.45, 0.9, 1.0),
            HINGE: (0.9, 0.3, 0.2, 1.0)}

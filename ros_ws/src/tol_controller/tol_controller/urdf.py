@@ -24,16 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from tol_controller.body import Body, BodyError, load_body, resolve_robot_file
-from tol_controller.controller import JOINT_LIMIT
-from tol_controller.geometry import (
-    COLOURS,
-    SERVO_MAX_EFFORT,
-    SERVO_MAX_VELOCITY,
-    Box,
-    Link,
-    layout,
-    local_frame,
-)
+from tol_controller.geometry import COLOURS, Box, Link, layout, local_frame
+from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_EFFORT, SERVO_MAX_VELOCITY
 
 BASE_LINK = "base_link"
 DEFAULT_NAME = "robot"

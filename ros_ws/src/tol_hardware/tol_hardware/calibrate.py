@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from tol_controller.body import DEFAULT_ROBOT, Body, BodyError, load_body, resolve_robot_file
-from tol_controller.controller import JOINT_LIMIT
+from tol_controller.limits import JOINT_LIMIT
 from tol_hardware.backends import BackendError, open_backend
 from tol_hardware.calibration import (
     BACKENDS,

@@ -42,8 +42,7 @@ from typing import Any
 
 from tol_controller.body import Body, BodyError, read_structured_file
 from tol_controller.checks import fail, require_bool, require_int, require_number, shown
-from tol_controller.controller import JOINT_LIMIT
-from tol_controller.geometry import SERVO_MAX_VELOCITY
+from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_VELOCITY
 from tol_hardware.servo import PULSE_RANGE_US, raw_pulse_us
 
 BACKENDS = ("pca9685", "pigpio", "dry")

@@ -24,7 +24,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Protocol
 
-from tol_controller.controller import JOINT_LIMIT
+from tol_controller.limits import JOINT_LIMIT
 
 if TYPE_CHECKING:
     from tol_hardware.calibration import Calibration, JointCalibration

@@ -18,16 +18,8 @@ import pybullet as pb
 
 from tol_controller.body import Body
 from tol_controller.checks import require_int, require_number
-from tol_controller.controller import JOINT_LIMIT
-from tol_controller.geometry import (
-    SERVO_MAX_EFFORT,
-    SERVO_MAX_VELOCITY,
-    Box,
-    Link,
-    layout,
-    local_frame,
-    quaternion,
-)
+from tol_controller.geometry import Box, Link, layout, local_frame, quaternion
+from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_EFFORT, SERVO_MAX_VELOCITY
 from tol_controller.steering import yaw_from_quaternion
 
 # Servo stiffness (1/s): commanded joint velocity per radian of position error.
