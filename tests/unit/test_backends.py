@@ -9,6 +9,16 @@ import sys
 import pytest
 
 from tol_hardware.backends import (
+    BackendError,
+    DryBackend,
+    FakeI2CBus,
+    Pca9685Backend,
+    PigpioBackend,
+    open_backend,
+    open_smbus,
+)
+from tol_hardware.calibration import default_calibration
+from tol_hardware.pca9685 import (
     ALL_LED_OFF_H,
     FULL_BIT,
     MODE1,
@@ -16,16 +26,8 @@ from tol_hardware.backends import (
     MODE1_SLEEP,
     MODE2,
     PRE_SCALE,
-    BackendError,
-    DryBackend,
-    FakeI2CBus,
-    Pca9685Backend,
-    PigpioBackend,
     led_register,
-    open_backend,
-    open_smbus,
 )
-from tol_hardware.calibration import default_calibration
 
 
 def pca(frequency_hz: float = 50.0, **bus_args):

@@ -185,3 +185,18 @@ def test_check_calibration_refuses_joints_out_of_the_robots_order(spider):
     shuffled = Calibration(joints=dict(reversed(list(cal.joints.items()))))
     with pytest.raises(ValueError, match="not in the robot's joint order"):
         check_calibration(shuffled, spider)
+
+
+def test_the_calibration_needs_neither_the_driver_nor_the_outputs():
+    """The hardware modules import one way: pca9685 <- calibration <- servo, backends (the
+    calibration and the driver core once imported each other)."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json, sys, tol_hardware.calibration; "
+            "print(json.dumps(sorted(m for m in sys.modules if m.startswith('tol_hardware'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    assert json.loads(out) == ["tol_hardware", "tol_hardware.calibration",
+                               "tol_hardware.pca9685"]

@@ -1,5 +1,5 @@
-"""Angle -> pulse -> PCA9685 counts, and the driver core's limits, rate limit and watchdog
-(tol_hardware.servo), with time passed in."""
+"""Angle -> pulse (tol_hardware.calibration) -> PCA9685 counts (tol_hardware.pca9685), and the
+driver core's limits, rate limit and watchdog (tol_hardware.servo), with time passed in."""
 
 from __future__ import annotations
 
@@ -9,17 +9,14 @@ import pytest
 
 from tol_controller.limits import SERVO_MAX_VELOCITY
 from tol_hardware.backends import DryBackend
-from tol_hardware.calibration import JointCalibration, default_calibration
-from tol_hardware.servo import (
-    DriverState,
-    ServoDriver,
-    ServoSafety,
+from tol_hardware.calibration import (
+    JointCalibration,
     angle_of_pulse,
-    pca9685_counts,
-    pca9685_frequency,
-    pca9685_prescale,
+    default_calibration,
     pulse_us,
 )
+from tol_hardware.pca9685 import pca9685_counts, pca9685_frequency, pca9685_prescale
+from tol_hardware.servo import DriverState, ServoDriver, ServoSafety
 
 DEG = math.pi / 180
 

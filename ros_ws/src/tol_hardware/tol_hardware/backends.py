@@ -1,16 +1,17 @@
 """Servo outputs: a PCA9685 PWM board over I2C, the Raspberry Pi's GPIO through pigpio, a dry run.
 
-Each backend takes pulse widths in microseconds per channel (``set_pulse``), relaxes servos (no
-pulses: the servo stops holding, ``relax`` / ``relax_all``) and releases the hardware
-(``close``, which relaxes first).
+Each backend is a ``ServoOutput`` (tol_hardware.servo): it takes pulse widths in microseconds
+per channel (``set_pulse``), relaxes servos (no pulses: the servo stops holding, ``relax`` /
+``relax_all``) and releases the hardware (``close``, which relaxes first).
 
-``Pca9685Backend(bus)`` writes the PCA9685's registers (NXP datasheet rev. 4, section 7.3) over
-an smbus2-like bus: at start all outputs off (ALL_LED_OFF_H full-off bit), MODE2 totem-pole
-outputs, MODE1 to sleep, PRE_SCALE for the frequency (it can only be written asleep), MODE1 awake
-with register auto-increment, 500 us for the oscillator, then RESTART. A pulse is the four
-LEDn_ON_L/ON_H/OFF_L/OFF_H registers of its channel written in one block (ON at count 0, OFF
-at the pulse's count); relaxing sets the channel's full-off bit (bit 4 of LEDn_OFF_H), or of
-every channel at once through ALL_LED_OFF_H. A channel is only written when its counts change.
+``Pca9685Backend(bus)`` writes the PCA9685's registers (tol_hardware.pca9685; NXP datasheet
+rev. 4, section 7.3) over an smbus2-like bus: at start all outputs off (ALL_LED_OFF_H full-off
+bit), MODE2 totem-pole outputs, MODE1 to sleep, PRE_SCALE for the frequency (it can only be
+written asleep), MODE1 awake with register auto-increment, 500 us for the oscillator, then
+RESTART. A pulse is the four LEDn_ON_L/ON_H/OFF_L/OFF_H registers of its channel written in one
+block (ON at count 0, OFF at the pulse's count); relaxing sets the channel's full-off bit (bit 4
+of LEDn_OFF_H), or of every channel at once through ALL_LED_OFF_H. A channel is only written
+when its counts change.
 
 ``FakeI2CBus`` is such a bus without hardware: it keeps each device's register map, acts as a
 PCA9685 does where the driver relies on it (auto-increment only with MODE1's AI bit,
@@ -30,39 +31,39 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from tol_hardware.servo import (
-    PCA9685_STEPS,
+from tol_hardware.calibration import (
+    BACKENDS,
+    DEFAULT_FREQUENCY_HZ,
+    DEFAULT_I2C_BUS,
+    PIGPIO_PINS,
     PULSE_RANGE_US,
+    Calibration,
+)
+from tol_hardware.pca9685 import (
+    ALL_LED_OFF_H,
+    ALL_LED_ON_L,
+    FULL_BIT,
+    MODE1,
+    MODE1_AI,
+    MODE1_RESTART,
+    MODE1_SLEEP,
+    MODE2,
+    MODE2_OUTDRV,
+    OSCILLATOR_WAKEUP_S,
+    PCA9685_CHANNELS,
+    PCA9685_DEFAULT_ADDRESS,
+    PCA9685_RESET,
+    PCA9685_STEPS,
+    PRE_SCALE,
+    led_register,
     pca9685_counts,
     pca9685_frequency,
     pca9685_prescale,
 )
 
-# PCA9685 registers and bits (datasheet table 4 and 5).
-MODE1, MODE2 = 0x00, 0x01
-LED0_ON_L = 0x06
-ALL_LED_ON_L, ALL_LED_ON_H, ALL_LED_OFF_L, ALL_LED_OFF_H = 0xFA, 0xFB, 0xFC, 0xFD
-PRE_SCALE = 0xFE
-MODE1_RESTART, MODE1_AI, MODE1_SLEEP, MODE1_ALLCALL = 0x80, 0x20, 0x10, 0x01
-MODE2_OUTDRV = 0x04
-FULL_BIT = 0x10          # bit 4 of LEDn_ON_H (full on) and LEDn_OFF_H (full off)
-OSCILLATOR_WAKEUP_S = 500e-6
-PCA9685_CHANNELS = 16
-PIGPIO_PINS = 32         # pigpio's user GPIOs 0..31
-# Power-on register values (datasheet table 4): asleep, all-call on, totem pole, all off.
-PCA9685_RESET = {MODE1: MODE1_SLEEP | MODE1_ALLCALL, MODE2: MODE2_OUTDRV, 0x02: 0xE2, 0x03: 0xE4,
-                 0x04: 0xE8, 0x05: 0xE0, PRE_SCALE: 0x1E,
-                 **{LED0_ON_L + 4 * k + r: FULL_BIT if r == 3 else 0
-                    for k in range(PCA9685_CHANNELS) for r in range(4)}}
-
 
 class BackendError(RuntimeError):
     """The hardware (or its library) cannot be reached; the message says what to do."""
-
-
-def led_register(channel: int) -> int:
-    """LEDn_ON_L of a channel; ON_H, OFF_L, OFF_H follow."""
-    return LED0_ON_L + 4 * channel
 
 
 class DryBackend:
@@ -102,7 +103,8 @@ class FakeI2CBus:
     every write in ``writes`` as (time, address, register, bytes)); with ``path`` each write
     is also appended to that file as a JSON line {"t", "address", "register", "data"}."""
 
-    def __init__(self, addresses: Iterable[int] = (0x40,), path: str | Path | None = None,
+    def __init__(self, addresses: Iterable[int] = (PCA9685_DEFAULT_ADDRESS,),
+                 path: str | Path | None = None,
                  clock: Callable[[], float] = time.time) -> None:
         self.registers: dict[int, dict[int, int]] = {a: dict(PCA9685_RESET) for a in addresses}
         self.writes: list[tuple[float, int, int, tuple[int, ...]]] = []
@@ -165,7 +167,8 @@ class FakeI2CBus:
         step = 1 if regs.get(MODE1, 0) & MODE1_AI else 0
         return [regs.get(register + k * step, 0) for k in range(length)]
 
-    def channel_counts(self, channel: int, address: int = 0x40) -> tuple[int, int, bool]:
+    def channel_counts(self, channel: int,
+                       address: int = PCA9685_DEFAULT_ADDRESS) -> tuple[int, int, bool]:
         """(ON, OFF, full off) of a channel as its registers hold them."""
         regs = self.registers[address]
         base = led_register(channel)
@@ -202,8 +205,9 @@ class Pca9685Backend:
 
     name = "pca9685"
 
-    def __init__(self, bus: Any = None, address: int = 0x40, frequency_hz: float = 50.0,
-                 i2c_bus: int = 1, sleep: Callable[[float], None] = time.sleep,
+    def __init__(self, bus: Any = None, address: int = PCA9685_DEFAULT_ADDRESS,
+                 frequency_hz: float = DEFAULT_FREQUENCY_HZ, i2c_bus: int = DEFAULT_I2C_BUS,
+                 sleep: Callable[[float], None] = time.sleep,
                  owns_bus: bool | None = None) -> None:
         self.address = address
         self.i2c_bus = i2c_bus
@@ -336,7 +340,7 @@ class PigpioBackend:
         return f"pigpio on GPIO {', '.join(map(str, self.pins))}, 50 Hz"
 
 
-def open_backend(calibration: Any, fake_bus: str | Path | None = None) -> Any:
+def open_backend(calibration: Calibration, fake_bus: str | Path | None = None) -> Any:
     """The backend a calibration names (its ``backend``, ``i2c_bus``, ``address``,
     ``frequency_hz`` and channels). ``fake_bus``: a PCA9685 on a FakeI2CBus logging its writes
     to that file, no hardware."""
@@ -354,4 +358,4 @@ def open_backend(calibration: Any, fake_bus: str | Path | None = None) -> Any:
         return PigpioBackend([j.channel for j in calibration.joints.values()])
     if backend == "dry":
         return DryBackend()
-    raise ValueError(f"backend: must be one of pca9685, pigpio, dry, got {backend!r}")
+    raise ValueError(f"backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")

@@ -38,9 +38,10 @@ from tol_hardware.calibration import (
     check_calibration,
     default_calibration,
     load_calibration,
+    pulse_us,
     save_calibration,
 )
-from tol_hardware.servo import pulse_us
+from tol_hardware.servo import ServoOutput
 
 NUDGE_DEG = {"+": 1.0, "-": -1.0, "++": 5.0, "--": -5.0}
 TEST_ANGLE = math.radians(20.0)
@@ -68,7 +69,7 @@ class CalibrationSession:
     declined to keep it. ``ask(prompt) -> str`` reads an answer, ``say(text)`` prints;
     ``pause(seconds)`` waits while a servo moves."""
 
-    def __init__(self, body: Body, calibration: Calibration, backend,
+    def __init__(self, body: Body, calibration: Calibration, backend: ServoOutput,
                  ask: Callable[[str], str] = input, say: Callable[[str], None] = print,
                  pause: Callable[[float], None] = time.sleep) -> None:
         self.body = body

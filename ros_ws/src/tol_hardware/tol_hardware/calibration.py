@@ -19,15 +19,17 @@ One YAML file per robot (``spider.calibration.yaml``)::
 
 The servo angle of a joint angle q is ``(-q if inverted else q) + offset``; the pulse is linear
 in the servo angle, ``pulse_min_us`` at -45 degrees and ``pulse_max_us`` at +45 degrees
-(tol_hardware.servo.pulse_us). The defaults, 1000/2000 us, are the hobby-servo convention: a
-1500 us centre and 500 us per 45 degrees, which is also what a 180-degree micro servo such as
-the SG90 (the project's 1.8 kg cm, 0.1 s/60 degree hinge servo) gives over its 500-2500 us
-range. Every pulse stays within 500-2500 us, the range such servos accept.
+(``pulse_us`` here; ``angle_of_pulse`` is its inverse). The defaults, 1000/2000 us, are the
+hobby-servo convention: a 1500 us centre and 500 us per 45 degrees, which is also what a
+180-degree micro servo such as the SG90 (the project's 1.8 kg cm, 0.1 s/60 degree hinge servo)
+gives over its 500-2500 us range. Every pulse stays within 500-2500 us (PULSE_RANGE_US), the
+range such servos accept.
 
 Every value is checked against the robot: a joint without an entry, an entry for a joint the
 robot does not have, two joints on one channel, a channel out of range, min > max, limits beyond
 +-45 degrees, an unknown backend or key, a value that is not a finite number -- each is refused
-with a ValueError naming the key (``joints.joint_front.channel: must be ...``). No rclpy.
+with a ValueError naming the key (``joints.joint_front.channel: must be ...``). The PCA9685's
+own numbers (frequencies, addresses, channels) are tol_hardware.pca9685's. No rclpy.
 """
 
 from __future__ import annotations
@@ -43,23 +45,26 @@ from typing import Any
 from tol_controller.body import Body, BodyError, read_structured_file
 from tol_controller.checks import fail, require_bool, require_int, require_number, shown
 from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_VELOCITY
-from tol_hardware.servo import PULSE_RANGE_US, raw_pulse_us
+from tol_hardware.pca9685 import (
+    PCA9685_ADDRESS_RANGE,
+    PCA9685_CHANNELS,
+    PCA9685_DEFAULT_ADDRESS,
+    PCA9685_FREQUENCY_RANGE_HZ,
+)
 
-BACKENDS = ("pca9685", "pigpio", "dry")
-DEFAULT_BACKEND = "pca9685"
+# The pulse widths a hobby servo accepts (also pigpio's servo range).
+PULSE_RANGE_US = (500.0, 2500.0)
+PIGPIO_PINS = 32         # pigpio's user GPIOs 0..31
 # Channels (PCA9685 outputs) or GPIO pins (pigpio's user GPIOs) each backend can drive; a dry
 # run accepts either, so it can rehearse a file made for one of them.
-CHANNELS = {"pca9685": 16, "pigpio": 32, "dry": 32}
+CHANNELS = {"pca9685": PCA9685_CHANNELS, "pigpio": PIGPIO_PINS, "dry": PIGPIO_PINS}
+BACKENDS = tuple(CHANNELS)
+DEFAULT_BACKEND = "pca9685"
 # GPIO pins a generated pigpio calibration uses, in joint order: the Raspberry Pi's free pins
 # (not I2C 2/3, UART 14/15, SPI 7-11, the ID EEPROM 0/1).
 PIGPIO_DEFAULT_PINS = (4, 17, 18, 27, 22, 23, 24, 25, 5, 6, 12, 13, 19, 16, 26, 20, 21)
 DEFAULT_FREQUENCY_HZ = 50.0
-# The PCA9685's prescaler (3..255) reaches 24..1526 Hz with its 25 MHz oscillator.
-FREQUENCY_RANGE_HZ = (24.0, 1526.0)
 DEFAULT_I2C_BUS = 1
-DEFAULT_ADDRESS = 0x40
-# The PCA9685's addresses: 1 A5 A4 A3 A2 A1 A0.
-ADDRESS_RANGE = (0x40, 0x7F)
 DEFAULT_PULSE_MIN_US = 1000.0
 DEFAULT_PULSE_MAX_US = 2000.0
 # Limits may reach +-45 degrees: a limit written as a decimal is allowed this much over.
@@ -92,7 +97,7 @@ class Calibration:
     backend: str = DEFAULT_BACKEND
     frequency_hz: float = DEFAULT_FREQUENCY_HZ
     i2c_bus: int = DEFAULT_I2C_BUS
-    address: int = DEFAULT_ADDRESS
+    address: int = PCA9685_DEFAULT_ADDRESS
     robot: str = ""
 
     @property
@@ -106,6 +111,33 @@ class Calibration:
         joints = dict(self.joints)
         joints[name] = replace(joints[name], **changes)
         return replace(self, joints=joints)
+
+
+def servo_angle(angle: float, joint: JointCalibration) -> float:
+    """The servo's angle (rad) for a joint angle: inverted, then shifted by the offset."""
+    return (-angle if joint.inverted else angle) + joint.offset
+
+
+def raw_pulse_us(angle: float, joint: JointCalibration) -> float:
+    """The pulse width (us) of a joint angle, linear through pulse_min_us at servo angle
+    -45 degrees and pulse_max_us at +45 degrees, not clamped."""
+    centre = (joint.pulse_min_us + joint.pulse_max_us) / 2.0
+    half = (joint.pulse_max_us - joint.pulse_min_us) / 2.0
+    return centre + servo_angle(angle, joint) / JOINT_LIMIT * half
+
+
+def pulse_us(angle: float, joint: JointCalibration) -> float:
+    """The pulse width (us) to send for a joint angle, within PULSE_RANGE_US."""
+    low, high = PULSE_RANGE_US
+    return min(high, max(low, raw_pulse_us(angle, joint)))
+
+
+def angle_of_pulse(pulse: float, joint: JointCalibration) -> float:
+    """The joint angle (rad) a pulse width stands for (the inverse of raw_pulse_us)."""
+    centre = (joint.pulse_min_us + joint.pulse_max_us) / 2.0
+    half = (joint.pulse_max_us - joint.pulse_min_us) / 2.0
+    servo = (pulse - centre) / half * JOINT_LIMIT - joint.offset
+    return -servo if joint.inverted else servo
 
 
 def default_calibration(body: Body, backend: str = DEFAULT_BACKEND) -> Calibration:
@@ -178,7 +210,7 @@ def calibration_from_data(data: Any, body: Body, backend: str | None = None) -> 
         raise fail("robot", "the robot's name (text)", robot)
     frequency = require_number("frequency_hz", data.get("frequency_hz", DEFAULT_FREQUENCY_HZ))
     i2c_bus = require_int("i2c_bus", data.get("i2c_bus", DEFAULT_I2C_BUS), 0)
-    address = require_int("address", data.get("address", DEFAULT_ADDRESS), 0)
+    address = require_int("address", data.get("address", PCA9685_DEFAULT_ADDRESS), 0)
     raw_joints = data.get("joints")
     if not isinstance(raw_joints, Mapping):
         raise fail("joints", "a mapping of joint name to its servo", raw_joints)
@@ -213,10 +245,11 @@ def check_calibration(cal: Calibration, body: Body) -> None:
                 f"unknown {', '.join(extra)}" if extra else "not in the robot's joint order")
         raise ValueError(f"joints: {what} (robot {body.name!r} has joints "
                          f"{', '.join(body.joint_names) or 'none'})")
-    low, high = FREQUENCY_RANGE_HZ
+    low, high = PCA9685_FREQUENCY_RANGE_HZ
     require_number("frequency_hz", cal.frequency_hz, low, maximum=high)
     require_int("i2c_bus", cal.i2c_bus, 0)
-    if not (isinstance(cal.address, int) and ADDRESS_RANGE[0] <= cal.address <= ADDRESS_RANGE[1]):
+    first, last = PCA9685_ADDRESS_RANGE
+    if not (isinstance(cal.address, int) and first <= cal.address <= last):
         raise ValueError(f"address: must be a PCA9685 address 0x40..0x7f, got "
                          f"{shown(cal.address)}")
     channels = CHANNELS[cal.backend]

@@ -1,17 +1,12 @@
-"""From joint angles to servo pulses, safely: the mapping, the PCA9685's counts, the driver core.
+"""The servo driver core: what is sent to the servos, whatever commands arrive.
 
-- ``pulse_us(q, joint)``: a joint angle (rad) to a pulse width (us) through the joint's
-  calibration: servo angle ``(-q if inverted else q) + offset``, linear between the pulses at
-  -45 and +45 degrees, never outside 500..2500 us.
-- ``pca9685_prescale`` / ``pca9685_counts``: the PCA9685's prescaler for a PWM frequency
-  (datasheet 7.3.5: ``round(25 MHz / (4096 f)) - 1``) and the 12-bit ON/OFF counts of a pulse
-  (``on = 0``, ``off = round(pulse_us * f * 4096 / 1e6)``, f the frequency the prescaler gives).
-- ``ServoSafety``: what is sent, whatever arrives. Commands are clamped to each joint's
-  calibrated limits and rate-limited to its ``max_velocity``; with no command for
-  ``command_timeout`` every joint goes to neutral (0 rad), and ``relax_timeout`` later the
-  servos are relaxed (no pulses); ``stop()`` relaxes everything and ignores commands until
-  ``start()``. Counters say what happened, for diagnostics.
-- ``ServoDriver``: a ServoSafety writing its frames to a backend (tol_hardware.backends).
+- ``ServoSafety``: commands are clamped to each joint's calibrated limits and rate-limited to
+  its ``max_velocity``; with no command for ``command_timeout`` every joint goes to neutral
+  (0 rad), and ``relax_timeout`` later the servos are relaxed (no pulses); ``stop()`` relaxes
+  everything and ignores commands until ``start()``. Counters say what happened, for
+  diagnostics.
+- ``ServoDriver``: a ServoSafety writing its frames through the calibration's angle -> pulse
+  mapping (tol_hardware.calibration.pulse_us) to a ``ServoOutput`` (tol_hardware.backends).
 
 Time is passed in (seconds on any steady clock), so everything here is deterministic. No rclpy.
 """
@@ -22,74 +17,11 @@ import enum
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
-from tol_controller.limits import JOINT_LIMIT
+from tol_hardware.calibration import Calibration, pulse_us
 
-if TYPE_CHECKING:
-    from tol_hardware.calibration import Calibration, JointCalibration
-
-# The pulse widths a hobby servo accepts (also pigpio's servo range).
-PULSE_RANGE_US = (500.0, 2500.0)
 NEUTRAL = 0.0
-
-# PCA9685 (NXP datasheet rev. 4): 25 MHz internal oscillator, 12-bit counter per period.
-PCA9685_OSCILLATOR_HZ = 25_000_000.0
-PCA9685_STEPS = 4096
-PCA9685_PRESCALE_RANGE = (3, 255)
-
-
-def servo_angle(angle: float, joint: JointCalibration) -> float:
-    """The servo's angle (rad) for a joint angle: inverted, then shifted by the offset."""
-    return (-angle if joint.inverted else angle) + joint.offset
-
-
-def raw_pulse_us(angle: float, joint: JointCalibration) -> float:
-    """The pulse width (us) of a joint angle, linear through pulse_min_us at servo angle
-    -45 degrees and pulse_max_us at +45 degrees, not clamped."""
-    centre = (joint.pulse_min_us + joint.pulse_max_us) / 2.0
-    half = (joint.pulse_max_us - joint.pulse_min_us) / 2.0
-    return centre + servo_angle(angle, joint) / JOINT_LIMIT * half
-
-
-def pulse_us(angle: float, joint: JointCalibration) -> float:
-    """The pulse width (us) to send for a joint angle, within PULSE_RANGE_US."""
-    low, high = PULSE_RANGE_US
-    return min(high, max(low, raw_pulse_us(angle, joint)))
-
-
-def angle_of_pulse(pulse: float, joint: JointCalibration) -> float:
-    """The joint angle (rad) a pulse width stands for (the inverse of raw_pulse_us)."""
-    centre = (joint.pulse_min_us + joint.pulse_max_us) / 2.0
-    half = (joint.pulse_max_us - joint.pulse_min_us) / 2.0
-    servo = (pulse - centre) / half * JOINT_LIMIT - joint.offset
-    return -servo if joint.inverted else servo
-
-
-def pca9685_prescale(frequency_hz: float, oscillator_hz: float = PCA9685_OSCILLATOR_HZ) -> int:
-    """PRE_SCALE for a PWM frequency: round(osc / (4096 f)) - 1, within 3..255."""
-    if not (math.isfinite(frequency_hz) and frequency_hz > 0):
-        raise ValueError(f"frequency_hz: must be a finite number > 0, got {frequency_hz!r}")
-    value = round(oscillator_hz / (PCA9685_STEPS * frequency_hz)) - 1
-    low, high = PCA9685_PRESCALE_RANGE
-    if not low <= value <= high:
-        lo_f = oscillator_hz / (PCA9685_STEPS * (high + 1))
-        hi_f = oscillator_hz / (PCA9685_STEPS * (low + 1))
-        raise ValueError(f"frequency_hz: the PCA9685 reaches {lo_f:.0f}..{hi_f:.0f} Hz, got "
-                         f"{frequency_hz:g}")
-    return value
-
-
-def pca9685_frequency(prescale: int, oscillator_hz: float = PCA9685_OSCILLATOR_HZ) -> float:
-    """The PWM frequency a PRE_SCALE value gives: osc / (4096 (prescale + 1))."""
-    return oscillator_hz / (PCA9685_STEPS * (prescale + 1))
-
-
-def pca9685_counts(pulse: float, frequency_hz: float) -> tuple[int, int]:
-    """(ON, OFF) counts of a pulse of ``pulse`` us at ``frequency_hz``: the output goes high at
-    count 0 and low at round(pulse * f * 4096 / 1e6), within 0..4095."""
-    off = round(pulse * frequency_hz * PCA9685_STEPS / 1e6)
-    return 0, min(PCA9685_STEPS - 1, max(0, off))
 
 
 class DriverState(enum.Enum):
@@ -257,8 +189,9 @@ class ServoSafety:
             self.neutral_since = None
 
 
-class Backend(Protocol):
-    """What the driver needs of a servo output (tol_hardware.backends)."""
+class ServoOutput(Protocol):
+    """What the driver needs of a servo output: pulse widths (us) per channel, relaxing every
+    servo, releasing the hardware (each backend of tol_hardware.backends is one)."""
 
     name: str
 
@@ -270,9 +203,10 @@ class Backend(Protocol):
 
 
 class ServoDriver:
-    """ServoSafety plus a calibration and a backend: ``update(now)`` writes the pulses."""
+    """ServoSafety plus a calibration and a servo output (``backend``): ``update(now)`` writes
+    the pulses."""
 
-    def __init__(self, calibration: Calibration, backend: Backend,
+    def __init__(self, calibration: Calibration, backend: ServoOutput,
                  command_timeout: float = 0.5, relax_timeout: float = 2.0) -> None:
         self.calibration = calibration
         self.backend = backend
