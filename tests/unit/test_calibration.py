@@ -8,11 +8,12 @@ import math
 import pytest
 from support import chain_tree
 
-from tol_controller.body import parse_body
+from tol_controller.body import BodyError, RobotFileError, parse_body
 from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_VELOCITY
 from tol_hardware.calibration import (
     PIGPIO_DEFAULT_PINS,
     Calibration,
+    CalibrationError,
     JointCalibration,
     calibration_from_data,
     calibration_text,
@@ -166,6 +167,20 @@ def test_load_calibration_names_the_file_and_reads_yaml_as_written(spider, tmp_p
     path.write_text("joints: [")
     with pytest.raises(ValueError, match="invalid YAML"):
         load_calibration(path, spider)
+
+
+def test_a_calibration_files_errors_are_calibration_errors_not_body_errors(spider, tmp_path):
+    """Each says what it is about: a calibration file that cannot be read or does not fit is a
+    CalibrationError, which callers refuse with any other robot file (RobotFileError)."""
+    path = tmp_path / "spider.calibration.yaml"
+    text = calibration_text(default_calibration(spider))
+    path.write_text(text.replace("channel: 0", "channel: 99"))
+    for bad in (tmp_path / "missing.yaml", tmp_path, path):
+        with pytest.raises(CalibrationError) as info:
+            load_calibration(bad, spider)
+        assert isinstance(info.value, RobotFileError)
+        assert not isinstance(info.value, BodyError)
+        assert str(bad) in str(info.value)
 
 
 def test_a_calibration_for_another_robot_is_refused(spider, example_body):

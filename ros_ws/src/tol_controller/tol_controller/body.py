@@ -21,8 +21,9 @@ import json
 import math
 import re
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -57,7 +58,13 @@ _MODULE_KEYS = {"type", "rotation", "children"}
 _ROOT_KEYS = _MODULE_KEYS | {"name"}
 
 
-class BodyError(ValueError):
+class RobotFileError(ValueError):
+    """A robot's file -- its body (BodyError), brain (tol_controller.brain.BrainError) or servo
+    calibration (tol_hardware.calibration.CalibrationError) -- that cannot be read or is not
+    what it must be; catch this to refuse any of them."""
+
+
+class BodyError(RobotFileError):
     """A robot description that cannot be a body; ``path`` names where in the tree."""
 
     def __init__(self, path: str, message: str) -> None:
@@ -430,51 +437,59 @@ def _strict_yaml_loader():
     return _YAML_LOADER
 
 
-def read_structured_file(path: str | Path, what: str) -> Any:
-    """Load a JSON or YAML file (by extension; JSON is tried first for others)."""
-    p = Path(path)
+def _file_text(p: Path, what: str, error: Callable[[str], Exception]) -> str:
+    """The text of a ``what`` file no larger than MAX_FILE_BYTES, or ``error(reason)``."""
     try:
         if p.exists() and not p.is_file():
-            raise BodyError("", f"{what} file {p} is not a regular file")
+            raise error(f"{what} file {p} is not a regular file")
         size = p.stat().st_size
         if size > MAX_FILE_BYTES:
-            raise BodyError("", f"{what} file {p} is {size} bytes: more than the "
-                                f"{MAX_FILE_BYTES} a {what} file may have")
-        text = p.read_text()
+            raise error(f"{what} file {p} is {size} bytes: more than the {MAX_FILE_BYTES} a "
+                        f"{what} file may have")
+        return p.read_text()
     except OSError as exc:
-        raise BodyError("", f"cannot read {what} file {p}: {exc.strerror or exc}") from None
+        raise error(f"cannot read {what} file {p}: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
-        raise BodyError("", f"{what} file {p} is not UTF-8 text") from None
+        raise error(f"{what} file {p} is not UTF-8 text") from None
+
+
+def read_structured_file(path: str | Path, what: str,
+                         error: Callable[[str], Exception] = RobotFileError) -> Any:
+    """Load a ``what`` file (robot, brain, calibration), JSON or YAML by extension (JSON for
+    any other); a file that cannot be read or parsed raises ``error(reason)``, the reason
+    naming the file (load_body, load_brain and load_calibration pass their own error)."""
+    p = Path(path)
+    text = _file_text(p, what, error)
+    invalid_yaml: type[Exception] | tuple[()] = ()     # no YAML error from JSON
+    parse: Callable[[str], Any] = partial(json.loads, object_pairs_hook=_mapping_without_repeats)
     if p.suffix.lower() in (".yaml", ".yml"):
         import yaml
 
-        try:
-            return yaml.load(text, Loader=_strict_yaml_loader())
-        except yaml.YAMLError as exc:
-            raise BodyError("", f"{p}: invalid YAML: {str(exc)[:300]}") from None
-        except RecursionError:
-            raise BodyError("", f"{p}: nested too deeply to read (a body has at most "
-                                f"{MAX_MODULES} modules)") from None
-        except ValueError as exc:     # int(): a number of more than 4300 digits
-            raise BodyError("", f"{p}: a number that cannot be read ({exc})") from None
+        invalid_yaml, parse = yaml.YAMLError, partial(yaml.load, Loader=_strict_yaml_loader())
     try:
-        return json.loads(text, object_pairs_hook=_mapping_without_repeats)
+        return parse(text)
+    except invalid_yaml as exc:
+        raise error(f"{p}: invalid YAML: {str(exc)[:300]}") from None
     except json.JSONDecodeError as exc:
-        raise BodyError("", f"{p}: invalid JSON at line {exc.lineno} column {exc.colno}: "
-                            f"{exc.msg}") from None
+        raise error(f"{p}: invalid JSON at line {exc.lineno} column {exc.colno}: "
+                    f"{exc.msg}") from None
     except _RepeatedKey as exc:
-        raise BodyError("", f"{p}: {exc}") from None
+        raise error(f"{p}: {exc}") from None
     except RecursionError:
-        raise BodyError("", f"{p}: nested too deeply to read (a body has at most "
-                            f"{MAX_MODULES} modules)") from None
+        raise error(f"{p}: nested too deeply to read (a body has at most {MAX_MODULES} "
+                    f"modules)") from None
     except ValueError as exc:         # int(): a number of more than 4300 digits
-        raise BodyError("", f"{p}: a number that cannot be read ({exc})") from None
+        raise error(f"{p}: a number that cannot be read ({exc})") from None
+
+
+def _body_file_error(reason: str) -> BodyError:
+    return BodyError("", reason)
 
 
 def load_body(path: str | Path) -> Body:
     """Read a robot description file (JSON or YAML); the body is named after the file."""
     p = Path(path)
-    data = read_structured_file(p, "robot")
+    data = read_structured_file(p, "robot", _body_file_error)
     name = data.get("name") if isinstance(data, Mapping) else None
     try:
         return parse_body(data, name=name if isinstance(name, str) and name else p.stem)

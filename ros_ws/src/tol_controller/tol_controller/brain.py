@@ -23,11 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from tol_controller.body import Body, BodyError, read_structured_file
+from tol_controller.body import Body, RobotFileError, read_structured_file
 from tol_controller.checks import shown
 
 
-class BrainError(ValueError):
+class BrainError(RobotFileError):
     """A brain that is malformed or does not fit its body."""
 
 
@@ -172,11 +172,8 @@ def parse_brain(data: Any) -> Brain:
 
 
 def load_brain(path: str | Path) -> Brain:
-    """Read a brain file (JSON or YAML)."""
-    try:
-        data = read_structured_file(path, "brain")
-    except BodyError as exc:
-        raise BrainError(exc.reason) from None
+    """Read a brain file (JSON or YAML); BrainError names the file."""
+    data = read_structured_file(path, "brain", BrainError)
     try:
         return parse_brain(data)
     except BrainError as exc:

@@ -38,12 +38,12 @@ from visualization_msgs.msg import Marker
 
 from tol_controller.body import (
     DEFAULT_ROBOT,
-    BodyError,
+    RobotFileError,
     brain_file_for,
     load_body,
     resolve_robot_file,
 )
-from tol_controller.brain import BrainError, load_brain
+from tol_controller.brain import load_brain
 from tol_controller.checks import require_number
 from tol_controller.controller import (
     ControllerSettings,
@@ -224,7 +224,7 @@ class ControllerNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     run_node("controller_node", ControllerNode, args,
-             refused=(BodyError, BrainError, FileNotFoundError))
+             refused=(RobotFileError, FileNotFoundError))
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """How every node of the project runs: one ``run_node`` instead of a main() per node.
 
     def main(args=None):
-        run_node("controller_node", ControllerNode, args, refused=(BodyError, ValueError))
+        run_node("controller_node", ControllerNode, args, refused=(RobotFileError,))
 
 rclpy is initialised, the node made and spun until Ctrl-C or SIGTERM, and it is always shut
 down (its ``shutdown()`` first if it has one: relax the servos, stop threads) and destroyed.

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tol_controller.body import Body, BodyError, load_body, resolve_robot_file
+from tol_controller.body import Body, RobotFileError, load_body, resolve_robot_file
 from tol_controller.geometry import COLOURS, Box, Link, layout, local_frame
 from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_EFFORT, SERVO_MAX_VELOCITY
 
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     try:
         text = to_urdf(load_body(resolve_robot_file(args.body)), name=args.name)
-    except (BodyError, FileNotFoundError, ValueError) as exc:
+    except (RobotFileError, FileNotFoundError, ValueError) as exc:
         print(f"urdf: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     if args.out is None:

@@ -28,7 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
-from tol_controller.body import DEFAULT_ROBOT, Body, BodyError, load_body, resolve_robot_file
+from tol_controller.body import (
+    DEFAULT_ROBOT,
+    Body,
+    RobotFileError,
+    load_body,
+    resolve_robot_file,
+)
 from tol_controller.limits import JOINT_LIMIT
 from tol_hardware.backends import BackendError, open_backend
 from tol_hardware.calibration import (
@@ -278,7 +284,7 @@ def main(argv: list[str] | None = None, ask: Callable[[str], str] = input,
         save_calibration(result, out)
         say(f"wrote {out}")
         return 0
-    except (BodyError, FileNotFoundError, ValueError) as exc:
+    except (RobotFileError, FileNotFoundError, ValueError) as exc:
         say(f"calibrate: {exc}")
         return 2
     except BackendError as exc:

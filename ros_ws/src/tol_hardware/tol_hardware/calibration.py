@@ -28,7 +28,8 @@ range such servos accept.
 Every value is checked against the robot: a joint without an entry, an entry for a joint the
 robot does not have, two joints on one channel, a channel out of range, min > max, limits beyond
 +-45 degrees, an unknown backend or key, a value that is not a finite number -- each is refused
-with a ValueError naming the key (``joints.joint_front.channel: must be ...``). The PCA9685's
+with a ValueError naming the key (``joints.joint_front.channel: must be ...``); from
+``load_calibration`` a CalibrationError (a ValueError) naming the file too. The PCA9685's
 own numbers (frequencies, addresses, channels) are tol_hardware.pca9685's. No rclpy.
 """
 
@@ -42,7 +43,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from tol_controller.body import Body, BodyError, read_structured_file
+from tol_controller.body import Body, RobotFileError, read_structured_file
 from tol_controller.checks import fail, require_bool, require_int, require_number, shown
 from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_VELOCITY
 from tol_hardware.pca9685 import (
@@ -73,6 +74,11 @@ _LIMIT_SLACK = 1e-6
 TOP_KEYS = ("robot", "backend", "frequency_hz", "i2c_bus", "address", "joints")
 JOINT_KEYS = ("channel", "inverted", "offset", "pulse_min_us", "pulse_max_us", "min", "max",
               "max_velocity")
+
+
+class CalibrationError(RobotFileError):
+    """A calibration file that cannot be read or does not fit the robot (the key and the file
+    named)."""
 
 
 @dataclass(frozen=True)
@@ -295,16 +301,13 @@ def check_calibration(cal: Calibration, body: Body) -> None:
 
 def load_calibration(path: str | Path, body: Body, backend: str | None = None) -> Calibration:
     """Read and check a calibration file (YAML or JSON) for ``body``; ``backend`` overrides
-    the file's. ValueError names the key and the file."""
+    the file's. CalibrationError names the key and the file."""
     p = Path(path)
-    try:
-        data = read_structured_file(p, "calibration")
-    except BodyError as exc:
-        raise ValueError(exc.reason) from None
+    data = read_structured_file(p, "calibration", CalibrationError)
     try:
         return calibration_from_data(data, body, backend)
     except ValueError as exc:
-        raise ValueError(f"{exc} (in {p})") from None
+        raise CalibrationError(f"{exc} (in {p})") from None
 
 
 def _number(value: float) -> str:

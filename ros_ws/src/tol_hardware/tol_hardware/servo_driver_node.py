@@ -34,7 +34,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from tol_controller.body import DEFAULT_ROBOT, BodyError, load_body, resolve_robot_file
+from tol_controller.body import DEFAULT_ROBOT, RobotFileError, load_body, resolve_robot_file
 from tol_controller.checks import require_choice, require_number
 from tol_controller.node_main import run_node
 from tol_hardware.backends import BackendError, open_backend
@@ -204,7 +204,7 @@ class ServoDriverNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     run_node("servo_driver_node", ServoDriverNode, args,
-             refused=(BodyError, FileNotFoundError), unavailable=(BackendError,))
+             refused=(RobotFileError, FileNotFoundError), unavailable=(BackendError,))
 
 
 if __name__ == "__main__":

@@ -42,7 +42,13 @@ from tol_msgs.msg import PathSample, TrialResult, WorkerStatus
 from tol_msgs.srv import RunTrials
 from visualization_msgs.msg import MarkerArray
 
-from tol_controller.body import DEFAULT_ROBOT, Body, BodyError, load_body, resolve_robot_file
+from tol_controller.body import (
+    DEFAULT_ROBOT,
+    Body,
+    RobotFileError,
+    load_body,
+    resolve_robot_file,
+)
 from tol_controller.brain import Brain, BrainError
 from tol_controller.checks import require_int, require_number
 from tol_controller.controller import ControllerSettings
@@ -295,7 +301,8 @@ class SimNode(Node):
     # -- fast trials --------------------------------------------------------------------
     def _checked_request(self, req) -> tuple[Body, list[Brain]]:
         """The body and brains of a request, everything checked against the limits before any
-        trial runs; BodyError, BrainError or ValueError naming what is wrong, LimitError when
+        trial runs; a RobotFileError (BodyError, BrainError) or ValueError naming what is
+        wrong, LimitError when
         the request is well formed but beyond this worker's limits."""
         lim = self.limits
         if not req.brains:
@@ -342,7 +349,7 @@ class SimNode(Node):
             body, brains = self._checked_request(req)
         except LimitError as exc:
             return self._refuse(response, req.id, str(exc), RunTrials.Response.REFUSED_LIMIT)
-        except (BodyError, BrainError, ValueError) as exc:
+        except (RobotFileError, ValueError) as exc:
             return self._refuse(response, req.id, str(exc), RunTrials.Response.REFUSED_INVALID)
         worker = self.get_fully_qualified_name()
         results = []
@@ -392,7 +399,8 @@ def _spin(node: Node) -> None:
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node("sim_node", SimNode, args, refused=(BodyError, FileNotFoundError), spin=_spin)
+    run_node("sim_node", SimNode, args, refused=(RobotFileError, FileNotFoundError),
+             spin=_spin)
 
 
 if __name__ == "__main__":
