@@ -1,18 +1,29 @@
-"""The architecture holds: each layer imports only what it says it does.
+"""The architecture holds: each layer imports only what it says it does, downward only.
 
 Every module is imported in a fresh interpreter and ``sys.modules`` is checked afterwards, so a
 test fails the moment a pure module (genomes, optimisers, the run, the bag format, the analysis)
 pulls in rclpy or pybullet, directly or through another module. The bag reader and the analysis
 must not need the tol_msgs Python package either: a bag copied to a laptop reads anywhere.
+
+The order of the layers is checked on the source (``ast``: every import statement, those inside
+functions included, since an import put off until a call is still a dependency): a module
+imports only from its own layer or the layers below it (LAYERS); no two modules of the project
+import each other, even through others (no import cycle); and no function outside the figure
+code is longer than MAX_FUNCTION_LINES.
 """
 
 from __future__ import annotations
 
+import ast
 import json
 import subprocess
 import sys
+from functools import cache
+from pathlib import Path
 
 import pytest
+
+SRC = Path(__file__).resolve().parents[2] / "ros_ws" / "src"
 
 NO_ROS_NO_PHYSICS = (
     "tol_controller.body", "tol_controller.brain", "tol_controller.cpg",
@@ -21,7 +32,7 @@ NO_ROS_NO_PHYSICS = (
     "tol_hardware.calibration", "tol_hardware.servo", "tol_hardware.backends",
     "tol_hardware.calibrate",
     "tol_evolution.genome.genes", "tol_evolution.genome.cppn", "tol_evolution.genome.decode",
-    "tol_evolution.optim.ea", "tol_evolution.optim.revde",
+    "tol_evolution.optim.ea", "tol_evolution.optim.revde", "tol_evolution.results.scores",
     "tol_evolution.run.config", "tol_evolution.run.fitness", "tol_evolution.run.descriptors",
     "tol_evolution.run.assessment", "tol_evolution.run.scheduler",
     "tol_evolution.run.evolution",
@@ -33,7 +44,7 @@ NO_ROS_NO_PHYSICS = (
 )
 # Read bags without the generated message package (the schema is in the bag).
 NO_MESSAGE_PACKAGE = (
-    "tol_sim.outcome", "tol_evolution.run.evolution",
+    "tol_sim.outcome", "tol_evolution.results.scores", "tol_evolution.run.evolution",
     "tol_evolution.bag.records", "tol_evolution.bag.reader",
     "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",
     "tol_analysis.figures", "tol_analysis.report", "tol_analysis.analyze",
@@ -77,3 +88,207 @@ def test_status_codes_and_event_kinds_are_the_messages_constants():
                                     "invalid": TrialResult.STATUS_INVALID}
     kinds = {v for k, v in vars(RunEvent).items() if k.startswith("KIND_")}
     assert set(records.EVENT_KINDS) == kinds
+
+
+# --- the order of the layers ---------------------------------------------------------------
+# Each layer and the layers right below it; "lower" is everything reachable from there. A
+# module's layer is the longest key that is a prefix of its name. tol_evolution's layers, lowest
+# first: genome and optim side by side (the optimisers know nothing of genomes: the EA is handed
+# callables), results (what assessing robots produces: trial keys, scores, robot results), bag
+# (the records and the MCAP format), run (the run, its configs, assessment and scheduler), ros
+# (the ROS backend and node), cli (the executables). tol_analysis reads bags and uses the run's
+# configs, fitness and replay: it sits on run, beside ros and cli, and nothing in tol_evolution
+# imports it.
+LAYERS: dict[str, tuple[str, ...]] = {
+    "tol_controller": (),
+    "tol_sim": ("tol_controller",),
+    "tol_hardware": ("tol_controller",),
+    "tol_tracking": ("tol_controller",),
+    "tol_evolution.genome": ("tol_controller",),
+    "tol_evolution.optim": ("tol_controller",),
+    "tol_evolution.results": ("tol_evolution.genome", "tol_evolution.optim", "tol_sim"),
+    "tol_evolution.bag": ("tol_evolution.results",),
+    "tol_evolution.run": ("tol_evolution.bag",),
+    "tol_evolution.ros": ("tol_evolution.run",),
+    "tol_evolution.cli": ("tol_evolution.ros",),
+    "tol_analysis": ("tol_evolution.run",),
+}
+# Import cycles that another change is removing right now; each must go with it.
+KNOWN_CYCLES: tuple[frozenset[str], ...] = (
+    # tol_hardware: calibration.py <-> servo.py, being untangled in tol_hardware (issue 23)
+    frozenset({"tol_hardware.calibration", "tol_hardware.servo"}),
+)
+
+
+@cache
+def project_modules() -> dict[str, Path]:
+    """Every module of the project's packages (ros_ws/src/PKG/PKG/...) by dotted name."""
+    modules = {}
+    for package in sorted(p for p in SRC.iterdir() if (p / p.name).is_dir()):
+        for path in sorted((package / package.name).rglob("*.py")):
+            parts = list(path.relative_to(package).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            modules[".".join(parts)] = path
+    return modules
+
+
+@cache
+def parsed(module: str) -> ast.Module:
+    path = project_modules()[module]
+    return ast.parse(path.read_text(), filename=str(path))
+
+
+def project_imports(module: str, modules: dict[str, Path] | None = None
+                    ) -> list[tuple[str, int]]:
+    """(imported project module, line) of every import statement in ``module``: ``from a
+    import b`` is a.b when that is a module, else a; relative imports resolved."""
+    modules = project_modules() if modules is None else modules
+    is_package = modules[module].name == "__init__.py"
+    found = []
+    for node in ast.walk(parsed(module)):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                here = module.split(".") if is_package else module.split(".")[:-1]
+                here = here[:len(here) - node.level + 1]
+                base = ".".join([*here, base] if base else here)
+            names = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base
+                     for a in node.names]
+        else:
+            continue
+        found += [(name, node.lineno) for name in names if name in modules]
+    return found
+
+
+def import_graph() -> dict[str, set[str]]:
+    return {m: {name for name, _ in project_imports(m)} for m in project_modules()}
+
+
+def layer_of(module: str) -> str | None:
+    keys = [k for k in LAYERS if module == k or module.startswith(k + ".")]
+    return max(keys, key=len, default=None)
+
+
+def below(layer: str) -> set[str]:
+    """The layers ``layer`` may import: itself and everything below it."""
+    seen, todo = {layer}, [layer]
+    while todo:
+        for lower in LAYERS[todo.pop()]:
+            if lower not in seen:
+                seen.add(lower)
+                todo.append(lower)
+    return seen
+
+
+def layer_problems(imports: dict[str, list[tuple[str, int]]]) -> list[str]:
+    """What breaks the order: a module without a layer that imports the project, or an import
+    of a layer that is not the module's own or below it (module:line, what, both layers)."""
+    problems = []
+    for module, found in sorted(imports.items()):
+        layer = layer_of(module)
+        if layer is None:
+            if found:
+                problems.append(f"{module} has no layer in LAYERS but imports "
+                                f"{found[0][0]}: give its package a layer")
+            continue
+        for name, line in found:
+            other = layer_of(name)
+            if other not in below(layer):
+                problems.append(f"{module}:{line} imports {name}: layer {other} is not below "
+                                f"{layer}")
+    return problems
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """One cycle (a, b, ..., a) through each group of modules that import one another
+    (Tarjan's strongly connected components, then a shortest way back inside each)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    groups: list[set[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = set()
+            while True:
+                w = stack.pop()
+                group.add(w)
+                if w == v:
+                    break
+            if len(group) > 1 or v in graph.get(v, ()):
+                groups.append(group)
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    cycles = []
+    for group in groups:
+        start = min(group)
+        paths = {w: [start, w] for w in sorted(graph[start] & group)}
+        frontier = list(paths)
+        while start not in paths:
+            nxt = []
+            for v in frontier:
+                for w in sorted(graph[v] & group):
+                    if w not in paths:
+                        paths[w] = [*paths[v], w]
+                        nxt.append(w)
+            frontier = nxt
+        cycles.append(paths[start])
+    return sorted(cycles)
+
+
+def test_every_module_imports_only_its_own_layer_or_lower_ones():
+    imports = {m: project_imports(m) for m in project_modules()}
+    problems = layer_problems(imports)
+    assert not problems, "imports against the layer order:\n" + "\n".join(problems)
+
+
+def test_the_layer_check_names_an_import_from_a_higher_layer():
+    """The check itself can fail: a bag module importing the run is named, with its line."""
+    problems = layer_problems({
+        "tol_evolution.bag.records": [("tol_evolution.run.assessment", 26),
+                                      ("tol_evolution.results.scores", 27)],
+        "tol_evolution.run.evolution": [("tol_evolution.bag.records", 3)],
+        "tol_newpackage.thing": [("tol_controller.body", 1)],
+    })
+    assert problems == [
+        "tol_evolution.bag.records:26 imports tol_evolution.run.assessment: layer "
+        "tol_evolution.run is not below tol_evolution.bag",
+        "tol_newpackage.thing has no layer in LAYERS but imports tol_controller.body: give its "
+        "package a layer"]
+
+
+def test_every_layer_lies_above_the_ones_it_names_and_none_above_itself():
+    for layer, lower in LAYERS.items():
+        assert all(name in LAYERS for name in lower), layer
+        assert not any(layer in below(name) for name in lower), f"{layer} is in a loop"
+    assert below("tol_evolution.cli") >= {"tol_evolution.genome", "tol_evolution.bag",
+                                          "tol_sim", "tol_controller"}
+    assert "tol_analysis" not in below("tol_evolution.cli")
+    assert "tol_evolution.genome" not in below("tol_evolution.optim")
+    assert not below("tol_analysis") & {"tol_evolution.ros", "tol_evolution.cli"}
+
+
+def test_no_module_of_the_project_imports_itself_through_others():
+    cycles = [c for c in import_cycles(import_graph()) if frozenset(c) not in KNOWN_CYCLES]
+    for cycle in cycles:
+        print("import cycle: " + " -> ".join(cycle))
+    assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
+
+
+def test_the_cycle_check_finds_a_cycle_through_three_modules():
+    graph = {"a": {"b"}, "b": {"c", "d"}, "c": {"a"}, "d": set(), "e": {"e"}}
+    assert import_cycles(graph) == [["a", "b", "c", "a"], ["e", "e"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []

@@ -13,16 +13,8 @@ import pytest
 from tol_controller.body import parse_body
 from tol_controller.brain import Brain
 from tol_evolution.optim.revde import RevDEkNN, RevDEParams
-from tol_evolution.run.assessment import (
-    PHASE_INHERITED,
-    PHASE_LEARNING,
-    Batch,
-    RobotResult,
-    TrialScore,
-    brain_fitness,
-    learning_batches,
-    score_batch,
-)
+from tol_evolution.results.scores import PHASE_INHERITED, PHASE_LEARNING, RobotResult, TrialScore
+from tol_evolution.run.assessment import Batch, brain_fitness, learning_batches, score_batch
 from tol_evolution.run.fitness import FitnessParams, score_path, target_point
 from tol_evolution.run.scheduler import InProcessBackend, NotServed, Progress, Scheduler
 from tol_sim.outcome import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome

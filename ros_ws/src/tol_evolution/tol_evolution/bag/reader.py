@@ -23,7 +23,7 @@ from mcap_ros2.decoder import DecoderFactory
 from tol_evolution.bag.integrity import Scan, scan
 from tol_evolution.bag.recorder import BagError, bag_files
 from tol_evolution.bag.records import trial_key_of
-from tol_evolution.run.assessment import TrialKey
+from tol_evolution.results.scores import TrialKey
 
 
 @dataclass

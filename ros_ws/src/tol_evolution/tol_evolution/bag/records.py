@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from tol_controller.body import Body, parse_body, tree_from_modules
-from tol_evolution.run.assessment import RobotResult, TrialKey, TrialScore
+from tol_evolution.results.scores import RobotResult, TrialKey, TrialScore
 from tol_sim.outcome import outcome_from_result, result_fields
 
 # RunEvent.KIND_*: what happened to a run that is not a result.
@@ -62,7 +62,7 @@ def body_from_record(record: Mapping[str, Any] | Any) -> Body:
 
 # -- trials --------------------------------------------------------------------------------
 def trial_key_of(record: Any) -> TrialKey:
-    """The key of a decoded /trials record (see run.assessment.trial_key)."""
+    """The key of a decoded /trials record (see results.scores.trial_key)."""
     return (int(record.robot_id), str(record.phase), int(record.iteration),
             int(record.candidate), int(record.target_index))
 

@@ -6,10 +6,8 @@ Evolution Only (the inherited brain), 1 + iterations batches with RevDEknn learn
 (``learning_batches``). It returns a RobotResult. The Scheduler (run/scheduler.py) drives many
 such tasks at once; nothing here runs a simulation, imports pybullet or rclpy.
 
-A trial is identified by its key (robot, phase, iteration, candidate, target index): the
-inherited brain is candidate 0 of iteration 0, phase "inherited"; every other brain is
-"learning". ``trial_key`` is the one definition, used by the scheduler's cache, the recorder
-and the bag reader.
+What it produces -- trial keys, TrialScores, RobotResults -- is defined a layer below, in
+results/scores.py, so the bag records them without importing the run.
 """
 
 from __future__ import annotations
@@ -23,18 +21,9 @@ import numpy as np
 
 from tol_controller.body import Body
 from tol_controller.brain import Brain
+from tol_evolution.results.scores import RobotResult, TrialKey, TrialScore, trial_key
 from tol_evolution.run.fitness import FitnessParams, score_path, target_point
 from tol_sim.outcome import STATUS_INVALID, STATUS_OK, TrialOutcome
-
-PHASE_INHERITED, PHASE_LEARNING = "inherited", "learning"
-
-TrialKey = tuple[int, str, int, int, int]
-
-
-def trial_key(robot_id: int, iteration: int, candidate: int, target_index: int) -> TrialKey:
-    """The key of a trial: (robot, phase, iteration, candidate, target index)."""
-    phase = PHASE_INHERITED if (iteration == 0 and candidate == 0) else PHASE_LEARNING
-    return (int(robot_id), phase, int(iteration), int(candidate), int(target_index))
 
 
 @dataclass
@@ -67,29 +56,6 @@ class Batch:
                 for b in range(len(self.brains)) for t in range(len(self.targets))]
 
 
-@dataclass
-class TrialScore:
-    """One recorded trial: the key, the brain, the outcome and its equation-8 terms."""
-
-    robot_id: int
-    generation: int
-    phase: str
-    iteration: int
-    candidate: int
-    target_index: int
-    direction: float
-    weights: np.ndarray
-    outcome: TrialOutcome
-    beta: float = 0.0
-    alpha: float = 0.0
-    theta: float = 0.0
-    gamma: float = 0.0
-    fitness: float = 0.0
-
-    @property
-    def key(self) -> TrialKey:
-        return (self.robot_id, self.phase, self.iteration, self.candidate, self.target_index)
-
 
 def score_batch(batch: Batch, outcomes: list[TrialOutcome],
                 params: FitnessParams) -> list[TrialScore]:
@@ -115,20 +81,6 @@ def brain_fitness(scores: list[TrialScore], n_brains: int, n_targets: int) -> np
     f = np.array([s.fitness for s in scores]).reshape(n_brains, n_targets)
     return f.mean(axis=1)
 
-
-@dataclass
-class RobotResult:
-    inherited_fitness: float
-    learned_fitness: float
-    inherited_weights: np.ndarray
-    best_weights: np.ndarray
-    assessments: int
-    trials: int
-    failure: str = ""
-
-    @property
-    def learning_delta(self) -> float:
-        return self.learned_fitness - self.inherited_fitness
 
 
 RobotTask = Generator[Batch, list[TrialScore], RobotResult]

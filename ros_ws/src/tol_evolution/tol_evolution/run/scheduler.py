@@ -24,7 +24,8 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from tol_evolution.bag.records import EVENT_WORKER_FAILED
-from tol_evolution.run.assessment import Batch, RobotResult, RobotTask, TrialScore, score_batch
+from tol_evolution.results.scores import RobotResult, TrialScore
+from tol_evolution.run.assessment import Batch, RobotTask, score_batch
 from tol_evolution.run.fitness import FitnessParams
 from tol_sim.outcome import TrialOutcome
 
