@@ -118,6 +118,11 @@ KNOWN_CYCLES: tuple[frozenset[str], ...] = (
     # tol_hardware: calibration.py <-> servo.py, being untangled in tol_hardware (issue 23)
     frozenset({"tol_hardware.calibration", "tol_hardware.servo"}),
 )
+# --- function length ------------------------------------------------------------------------
+MAX_FUNCTION_LINES = 80
+# Figure code draws one panel after another (axes, labels, legends): a long function there is
+# a list of drawing calls, not tangled logic. These modules alone may exceed the limit.
+FIGURE_MODULES = ("tol_analysis.figures", "tol_analysis.plotting", "tol_analysis.robot_figures")
 
 
 @cache
@@ -292,3 +297,41 @@ def test_the_cycle_check_finds_a_cycle_through_three_modules():
     graph = {"a": {"b"}, "b": {"c", "d"}, "c": {"a"}, "d": set(), "e": {"e"}}
     assert import_cycles(graph) == [["a", "b", "c", "a"], ["e", "e"]]
     assert import_cycles({"a": {"b"}, "b": set()}) == []
+
+
+def functions(tree: ast.AST, prefix: str = ""):
+    """(qualified name, def node) of every function and method in ``tree``, nested ones too."""
+    for node in ast.iter_child_nodes(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            name = f"{prefix}{node.name}"
+            if not isinstance(node, ast.ClassDef):
+                yield name, node
+            yield from functions(node, name + ".")
+        else:
+            yield from functions(node, prefix)
+
+
+def long_functions(module: str, limit: int = MAX_FUNCTION_LINES) -> list[str]:
+    """The functions (and methods) of a module longer than ``limit`` lines, counted from their
+    def to their last line: module.qualified name (line): length."""
+    return [f"{module}.{name} (line {node.lineno}): {node.end_lineno - node.lineno + 1} lines"
+            for name, node in functions(parsed(module))
+            if node.end_lineno - node.lineno + 1 > limit]
+
+
+def test_no_function_outside_the_figure_code_is_longer_than_80_lines():
+    assert all(m in project_modules() for m in FIGURE_MODULES), "a figure module moved"
+    found = [f for m in project_modules() if m not in FIGURE_MODULES for f in long_functions(m)]
+    assert not found, (f"functions over {MAX_FUNCTION_LINES} lines (cut them into named "
+                       f"steps):\n" + "\n".join(found))
+
+
+def test_the_length_check_counts_a_function_from_its_def_to_its_last_line():
+    """The check itself can fail: a method one line over the limit is named, not one at it."""
+    tree = parsed("tol_evolution.run.scheduler")
+    run = dict(functions(tree))["Scheduler.run"]
+    length = run.end_lineno - run.lineno + 1
+    assert any(f.startswith("tol_evolution.run.scheduler.Scheduler.run (")
+               for f in long_functions("tol_evolution.run.scheduler", length - 1))
+    assert not any(f.startswith("tol_evolution.run.scheduler.Scheduler.run (")
+                   for f in long_functions("tol_evolution.run.scheduler", length))

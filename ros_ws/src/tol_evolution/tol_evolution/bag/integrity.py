@@ -134,99 +134,154 @@ def scan(path: str | Path) -> Scan:
     size = path.stat().st_size
     with open(path, "rb") as f:
         magic = f.read(len(MCAP0_MAGIC))
-        if magic != MCAP0_MAGIC:
-            if len(magic) < len(MCAP0_MAGIC) and MCAP0_MAGIC.startswith(magic):
-                out.cut_at = 0
-            else:
-                out.damage.append(Damage(0, "not an MCAP file (its first 8 bytes are not the "
-                                            "MCAP magic)"))
-            return out
-        f.seek(max(0, size - len(MCAP0_MAGIC)))
-        ends_with_magic = size >= 2 * len(MCAP0_MAGIC) and f.read() == MCAP0_MAGIC
-        f.seek(len(MCAP0_MAGIC))
-        pos = len(MCAP0_MAGIC)
-        data_crc = zlib.crc32(magic)
-        in_data = True
-        summary_start = None
-        summary_bytes = bytearray()
-        later = Scan(path)     # the summary's schemas and channels: used once its CRC holds
-
-        def broken(reason: str) -> None:
-            if ends_with_magic:
-                out.damage.append(Damage(pos, reason))
-                out.bytes_dropped = size - pos
-            else:
-                out.cut_at = pos
-
-        while True:
-            head = f.read(_HEAD.size)
-            if len(head) < _HEAD.size:
-                broken("the file breaks off before its footer")
-                break
-            opcode, length = _HEAD.unpack(head)
-            if length > MAX_RECORD or pos + _HEAD.size + length > size:
-                broken(f"a record header says {length} bytes follow "
-                       f"(record type 0x{opcode:02x}): the file is out of step from here")
-                break
-            body = f.read(length)
-            try:
-                record = _parse(opcode, body)
-            except Exception as exc:  # noqa: BLE001 - any parse failure is damage, said here
-                if opcode == Opcode.CHUNK:
-                    out.chunks += 1
-                    out.chunks_dropped += 1
-                out.damage.append(Damage(pos, f"record type 0x{opcode:02x} does not parse "
-                                              f"({_why(exc)})"))
-                record = None
-                if opcode not in (Opcode.CHUNK, Opcode.MESSAGE_INDEX, Opcode.CHUNK_INDEX,
-                                  Opcode.STATISTICS, Opcode.METADATA, Opcode.METADATA_INDEX,
-                                  Opcode.SUMMARY_OFFSET, Opcode.SCHEMA, Opcode.CHANNEL):
-                    # A footer, DataEnd or unknown type in the wrong place: out of step.
-                    out.bytes_dropped = size - pos
-                    break
-            if in_data and opcode != Opcode.DATA_END:
-                data_crc = zlib.crc32(head, data_crc)
-                data_crc = zlib.crc32(body, data_crc)
-            if summary_start is not None and opcode != Opcode.FOOTER:
-                summary_bytes += head + body
-            if isinstance(record, Chunk):
-                out.chunks += 1
-                try:
-                    inner = breakup_chunk(record, validate_crc=True)
-                except Exception as exc:  # noqa: BLE001 - a bad chunk is dropped, said here
-                    out.chunks_dropped += 1
-                    out.damage.append(Damage(pos, f"chunk fails its check ({_why(exc)}): "
-                                                  f"its messages are dropped"))
-                    inner = []
-                for rec in inner:
-                    _take(out, pos, rec)
-            elif isinstance(record, DataEnd):
-                if record.data_section_crc not in (0, data_crc) and not out.damage:
-                    # (With a damaged chunk found already, the mismatch says nothing new.)
-                    out.damage.append(Damage(pos, "the data section's CRC does not match (a "
-                                                  "record outside the chunks is damaged)"))
-                in_data = False
-                summary_start = pos + _HEAD.size + length
-            elif isinstance(record, Footer):
-                out.has_footer = True
-                if record.summary_crc != 0 and record.summary_start:
-                    crc = zlib.crc32(head + body[:_FOOTER_BODY - 4],
-                                     zlib.crc32(bytes(summary_bytes)))
-                    if crc != record.summary_crc:
-                        out.damage.append(Damage(
-                            record.summary_start, "the summary section's CRC does not match "
-                                                  "(its index, used by seeking readers, is "
-                                                  "damaged)"))
-                        break
-                for sid, schema in later.schemas.items():
-                    out.schemas.setdefault(sid, schema)
-                for cid, channel in later.channels.items():
-                    out.channels.setdefault(cid, channel)
-                break
-            elif record is not None:
-                _take(later if summary_start is not None else out, pos, record)
-            pos += _HEAD.size + length
+        if magic == MCAP0_MAGIC:
+            _Records(f, size, out).read()
+        elif len(magic) < len(MCAP0_MAGIC) and MCAP0_MAGIC.startswith(magic):
+            out.cut_at = 0
+        else:
+            out.damage.append(Damage(0, "not an MCAP file (its first 8 bytes are not the MCAP "
+                                        "magic)"))
     return out
+
+
+# Records whose damage leaves the scan in step (their length field is still good): it goes on
+# with the next record. Any other (a footer, DataEnd or unknown type in the wrong place) does
+# not: everything from there on is dropped.
+_SKIPPABLE = frozenset({Opcode.CHUNK, Opcode.MESSAGE_INDEX, Opcode.CHUNK_INDEX,
+                        Opcode.STATISTICS, Opcode.METADATA, Opcode.METADATA_INDEX,
+                        Opcode.SUMMARY_OFFSET, Opcode.SCHEMA, Opcode.CHANNEL})
+
+
+class _Records:
+    """One pass over the records of a file after its magic, into ``out``: where the pass is,
+    the data section's CRC so far, and the summary section read so far (its schemas and
+    channels are kept apart, in ``later``, until the footer's CRC proves them good)."""
+
+    def __init__(self, f, size: int, out: Scan) -> None:
+        self.f, self.size, self.out = f, size, out
+        f.seek(max(0, size - len(MCAP0_MAGIC)))
+        self.ends_with_magic = size >= 2 * len(MCAP0_MAGIC) and f.read() == MCAP0_MAGIC
+        f.seek(len(MCAP0_MAGIC))
+        self.pos = len(MCAP0_MAGIC)
+        self.data_crc = zlib.crc32(MCAP0_MAGIC)
+        self.in_data = True
+        self.summary_start: int | None = None
+        self.summary_bytes = bytearray()
+        self.later = Scan(out.path)
+
+    def read(self) -> None:
+        """Every record up to the footer, or up to where the file cannot be followed."""
+        while (record := self._next()) is not None:
+            head, opcode, length, body = record
+            parsed, in_step = self._parsed(opcode, body)
+            if not in_step:
+                return
+            self._checksum(head, opcode, body)
+            if not self._take(parsed, head, body, length):
+                return
+            self.pos += _HEAD.size + length
+
+    def _broken(self, reason: str) -> None:
+        """The file cannot be followed from here: damage in a file that ends with the magic,
+        else the end of a file cut short."""
+        if self.ends_with_magic:
+            self.out.damage.append(Damage(self.pos, reason))
+            self.out.bytes_dropped = self.size - self.pos
+        else:
+            self.out.cut_at = self.pos
+
+    def _next(self) -> tuple[bytes, int, int, bytes] | None:
+        """(header bytes, opcode, length, body) of the record at ``pos``; None where the file
+        breaks off or a header is out of step (said through ``_broken``)."""
+        head = self.f.read(_HEAD.size)
+        if len(head) < _HEAD.size:
+            self._broken("the file breaks off before its footer")
+            return None
+        opcode, length = _HEAD.unpack(head)
+        if length > MAX_RECORD or self.pos + _HEAD.size + length > self.size:
+            self._broken(f"a record header says {length} bytes follow (record type "
+                         f"0x{opcode:02x}): the file is out of step from here")
+            return None
+        return head, opcode, length, self.f.read(length)
+
+    def _parsed(self, opcode: int, body: bytes) -> tuple[object, bool]:
+        """The record (None for one only checked, or damaged) and whether the pass is still in
+        step; a record that does not parse is damage."""
+        try:
+            return _parse(opcode, body), True
+        except Exception as exc:  # noqa: BLE001 - any parse failure is damage, said here
+            out = self.out
+            if opcode == Opcode.CHUNK:
+                out.chunks += 1
+                out.chunks_dropped += 1
+            out.damage.append(Damage(self.pos, f"record type 0x{opcode:02x} does not parse "
+                                               f"({_why(exc)})"))
+            if opcode not in _SKIPPABLE:
+                out.bytes_dropped = self.size - self.pos
+                return None, False
+            return None, True
+
+    def _checksum(self, head: bytes, opcode: int, body: bytes) -> None:
+        """Add a record to the data section's CRC (up to DataEnd) or to the summary section's
+        bytes (after it, up to the footer)."""
+        if self.in_data and opcode != Opcode.DATA_END:
+            self.data_crc = zlib.crc32(head, self.data_crc)
+            self.data_crc = zlib.crc32(body, self.data_crc)
+        if self.summary_start is not None and opcode != Opcode.FOOTER:
+            self.summary_bytes += head + body
+
+    def _take(self, record: object, head: bytes, body: bytes, length: int) -> bool:
+        """Keep what a record holds; False once the pass is over (the footer)."""
+        if isinstance(record, Chunk):
+            self._chunk(record)
+        elif isinstance(record, DataEnd):
+            self._data_end(record, length)
+        elif isinstance(record, Footer):
+            self._footer(record, head, body)
+            return False
+        elif record is not None:
+            _take(self.later if self.summary_start is not None else self.out, self.pos, record)
+        return True
+
+    def _chunk(self, record: Chunk) -> None:
+        """A chunk's messages, schemas and channels, if it passes its CRC; else it is dropped."""
+        out = self.out
+        out.chunks += 1
+        try:
+            inner = breakup_chunk(record, validate_crc=True)
+        except Exception as exc:  # noqa: BLE001 - a bad chunk is dropped, said here
+            out.chunks_dropped += 1
+            out.damage.append(Damage(self.pos, f"chunk fails its check ({_why(exc)}): its "
+                                               f"messages are dropped"))
+            inner = []
+        for rec in inner:
+            _take(out, self.pos, rec)
+
+    def _data_end(self, record: DataEnd, length: int) -> None:
+        """The end of the data section: check its CRC; the summary section starts after it."""
+        if record.data_section_crc not in (0, self.data_crc) and not self.out.damage:
+            # (With a damaged chunk found already, the mismatch says nothing new.)
+            self.out.damage.append(Damage(self.pos, "the data section's CRC does not match (a "
+                                                    "record outside the chunks is damaged)"))
+        self.in_data = False
+        self.summary_start = self.pos + _HEAD.size + length
+
+    def _footer(self, record: Footer, head: bytes, body: bytes) -> None:
+        """The footer: check the summary section's CRC; its schemas and channels count once
+        it holds."""
+        out = self.out
+        out.has_footer = True
+        if record.summary_crc != 0 and record.summary_start:
+            crc = zlib.crc32(head + body[:_FOOTER_BODY - 4], zlib.crc32(bytes(self.summary_bytes)))
+            if crc != record.summary_crc:
+                out.damage.append(Damage(record.summary_start, "the summary section's CRC does "
+                                                               "not match (its index, used by "
+                                                               "seeking readers, is damaged)"))
+                return
+        for sid, schema in self.later.schemas.items():
+            out.schemas.setdefault(sid, schema)
+        for cid, channel in self.later.channels.items():
+            out.channels.setdefault(cid, channel)
 
 
 def _take(out: Scan, pos: int, rec) -> None:

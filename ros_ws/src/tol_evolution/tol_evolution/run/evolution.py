@@ -42,14 +42,9 @@ from tol_evolution.bag.records import (
 from tol_evolution.genome import cppn, decode
 from tol_evolution.optim.ea import Candidate, MuPlusLambda
 from tol_evolution.optim.revde import RevDEkNN
+from tol_evolution.results.scores import RobotResult, TrialScore
 from tol_evolution.run import descriptors
-from tol_evolution.run.assessment import (
-    RobotResult,
-    TrialScore,
-    directions_and_targets,
-    learning_batches,
-    rng_for,
-)
+from tol_evolution.run.assessment import directions_and_targets, learning_batches, rng_for
 from tol_evolution.run.config import (
     ExperimentConfig,
     config_to_dict,
@@ -285,11 +280,12 @@ class EvolutionRun:
         generations, robots built, evaluations, trials, replayed trials, the best robot, the
         final population, the bag's path, wall time).
 
-        The loop, one generation per pass: ask the EA for candidates, decode each into a body
-        and an inherited brain, build each robot's assessment (learning_batches), let the
-        Scheduler run them all over the backend (trials recorded as they finish), record the
-        individuals, tell the EA their fitness by id, record the generation. The bag is closed
-        whatever happens; RunError names a run directory that cannot be used."""
+        The loop, one generation per pass (``_generation``): ask the EA for candidates, decode
+        each into a body and an inherited brain, build each robot's assessment
+        (learning_batches), let the Scheduler run them all over the backend (trials recorded
+        as they finish), record the individuals, tell the EA their fitness by id, record the
+        generation. The bag is closed whatever happens; RunError names a run directory that
+        cannot be used."""
         try:
             writer = self._prepare()
         except BaseException:
@@ -298,8 +294,27 @@ class EvolutionRun:
         self.progress.started = time.monotonic()   # the run's own time, not its workers' start
         ea = MuPlusLambda(self.cfg.evolution, self.seed, self._init, self._crossover,
                           self._mutate)
+        # At most: jointless bodies use 1 assessment.
+        self.progress.trials_total = self.cfg.trials_per_run(self.mode)
+        scheduler = self._scheduler(writer)
+        finished = False
+        try:
+            while not ea.done:
+                self._generation(ea, scheduler, writer)
+            finished = True
+        except TrialsFailed as exc:
+            raise RunError(self._stopped(str(exc))) from None
+        except OSError as exc:      # the disk is full, say: the bag cannot be written
+            raise RunError(self._stopped(f"{exc.strerror or exc} (writing {self.out})",
+                                         written=False)) from None
+        finally:
+            self._close(writer, finished)
+        return self._summary(ea)
+
+    def _scheduler(self, writer: BagWriter) -> Scheduler:
+        """The Scheduler over the run's backend: new trials recorded as they finish, worker
+        failures recorded and logged, the progress line about every 10 s."""
         p = self.progress
-        p.trials_total = self.cfg.trials_per_run(self.mode)  # at most: jointless bodies use 1
 
         def on_event(kind: str, worker: str, robot: int | None, detail: str) -> None:
             self._event(writer, kind, worker, robot, detail)
@@ -313,58 +328,66 @@ class EvolutionRun:
                               lambda scores: self._record_trials(writer, scores), on_event,
                               self.cache, progress=report,
                               brains_per_request=self.brains_per_request)
-        finished = False
+        return scheduler
+
+    def _assessments(self, candidates: list[Candidate]) -> tuple[dict[int, Body], dict]:
+        """Each candidate's body and its assessment (a RobotTask), by robot id."""
+        bodies: dict[int, Body] = {}
+        tasks = {}
+        for c in candidates:
+            body, w0 = self._phenotype(c)
+            bodies[c.id] = body
+            tasks[c.id] = learning_batches(
+                c.id, c.generation, body, w0, self.learn,
+                lambda x0, cid=c.id: RevDEkNN(x0, rng_for(self.seed, cid, _RNG_LEARN),
+                                              self.revde),
+                self.targets, self.directions, self.cfg.trial.duration)
+        return bodies, tasks
+
+    def _generation(self, ea: MuPlusLambda, scheduler: Scheduler, writer: BagWriter) -> None:
+        """One pass of the loop: the EA's candidates assessed, recorded and told back, the
+        generation recorded (individuals and generations recorded before a resume are not
+        written again)."""
+        p = self.progress
+        candidates = ea.ask()
+        p.generation = candidates[0].generation
+        bodies, tasks = self._assessments(candidates)
+        results = scheduler.run(tasks)
+        p.trials_done = scheduler.trials_done
+        p.replayed = scheduler.trials_replayed
+        for c in candidates:
+            r = results[c.id]
+            self.evaluations += r.assessments
+            self.trials += r.trials
+            self._record_individual(writer, c, bodies[c.id], r)
+        ea.tell({c.id: results[c.id].learned_fitness for c in candidates})
+        fit = np.array([f for _, f in ea.population])
+        p.best, p.mean = float(fit.max()), float(fit.mean())
+        if ea.generation not in self.recorded_generations:
+            writer.write("/generations", generation_record(
+                ea.generation, [c.id for c, _ in ea.population], p.mean, p.best,
+                ea.robots_built, self.evaluations, self.trials))
+            self.recorded_generations.add(ea.generation)
+        self.log(p.line())
+
+    def _close(self, writer: BagWriter, finished: bool) -> None:
+        """Close the bag and let the run directory go. A failed close is a RunError when the
+        run had finished; else the error on its way out tells, and --resume repairs."""
         try:
-            while not ea.done:
-                candidates = ea.ask()
-                p.generation = candidates[0].generation
-                bodies: dict[int, Body] = {}
-                tasks = {}
-                for c in candidates:
-                    body, w0 = self._phenotype(c)
-                    bodies[c.id] = body
-                    tasks[c.id] = learning_batches(
-                        c.id, c.generation, body, w0, self.learn,
-                        lambda x0, cid=c.id: RevDEkNN(x0, rng_for(self.seed, cid, _RNG_LEARN),
-                                                      self.revde),
-                        self.targets, self.directions, self.cfg.trial.duration)
-                results = scheduler.run(tasks)
-                p.trials_done = scheduler.trials_done
-                p.replayed = scheduler.trials_replayed
-                for c in candidates:
-                    r = results[c.id]
-                    self.evaluations += r.assessments
-                    self.trials += r.trials
-                    self._record_individual(writer, c, bodies[c.id], r)
-                ea.tell({c.id: results[c.id].learned_fitness for c in candidates})
-                fit = np.array([f for _, f in ea.population])
-                p.best, p.mean = float(fit.max()), float(fit.mean())
-                if ea.generation not in self.recorded_generations:
-                    writer.write("/generations", generation_record(
-                        ea.generation, [c.id for c, _ in ea.population], p.mean, p.best,
-                        ea.robots_built, self.evaluations, self.trials))
-                    self.recorded_generations.add(ea.generation)
-                self.log(p.line())
-            finished = True
-        except TrialsFailed as exc:
-            raise RunError(self._stopped(str(exc))) from None
-        except OSError as exc:      # the disk is full, say: the bag cannot be written
-            raise RunError(self._stopped(f"{exc.strerror or exc} (writing {self.out})",
-                                         written=False)) from None
+            writer.close()
+        except OSError as exc:
+            if finished:
+                raise RunError(self._stopped(f"{exc.strerror or exc} (closing "
+                                             f"{self.out / 'bag'})", written=False)) from None
         finally:
-            try:
-                writer.close()
-            except OSError as exc:
-                if finished:        # else the error on its way out tells; --resume repairs
-                    raise RunError(self._stopped(f"{exc.strerror or exc} (closing "
-                                                 f"{self.out / 'bag'})", written=False)) from None
-            finally:
-                self.unlock()
+            self.unlock()
+
+    def _summary(self, ea: MuPlusLambda) -> dict[str, Any]:
         best, best_f = ea.best
         return {"mode": self.mode, "seed": self.seed, "generations": ea.generation,
                 "robots_built": ea.robots_built, "evaluations": self.evaluations,
-                "trials": self.trials, "trials_replayed": p.replayed,
+                "trials": self.trials, "trials_replayed": self.progress.replayed,
                 "best_id": best.id, "best_fitness": best_f,
                 "population": [[c.id, f] for c, f in ea.population],
-                "bag": str(self.out / "bag"), "wall_time": time.monotonic() - p.started}
-
+                "bag": str(self.out / "bag"),
+                "wall_time": time.monotonic() - self.progress.started}
