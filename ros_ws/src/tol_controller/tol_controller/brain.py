@@ -171,6 +171,19 @@ def parse_brain(data: Any) -> Brain:
                  body_name if isinstance(body_name, str) else "")
 
 
+def brain_from_fields(joints: Sequence[str], internal: Sequence[float],
+                      pair_first: Sequence[int], pair_second: Sequence[int],
+                      coupling: Sequence[float]) -> Brain:
+    """A brain from the fields of a tol_msgs/Brain (the pairs as two lists of joint indices);
+    BrainError when they do not make one."""
+    if len(pair_first) != len(pair_second):
+        raise BrainError(f"brain: {len(pair_first)} pair_first but {len(pair_second)} "
+                         f"pair_second entries")
+    pairs = tuple((int(i), int(j)) for i, j in zip(pair_first, pair_second))
+    return Brain(tuple(joints), pairs, np.array(internal, dtype=float),
+                 np.array(coupling, dtype=float))
+
+
 def load_brain(path: str | Path) -> Brain:
     """Read a brain file (JSON or YAML); BrainError names the file."""
     data = read_structured_file(path, "brain", BrainError)

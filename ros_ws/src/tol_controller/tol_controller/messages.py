@@ -6,14 +6,13 @@ parses it with body.parse_body, so a message is validated exactly like a file.
 
 from __future__ import annotations
 
-import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
 from tol_msgs.msg import Body as BodyMsg
 from tol_msgs.msg import Brain as BrainMsg
 from tol_msgs.msg import Module as ModuleMsg
 
 from tol_controller.body import Body, parse_body, tree_from_modules
-from tol_controller.brain import Brain, BrainError
+from tol_controller.brain import Brain, brain_from_fields
 
 
 def stamp(seconds: float) -> TimeMsg:
@@ -49,9 +48,6 @@ def brain_to_msg(brain: Brain) -> BrainMsg:
 
 
 def brain_from_msg(msg: BrainMsg) -> Brain:
-    if len(msg.pair_first) != len(msg.pair_second):
-        raise BrainError(f"brain: {len(msg.pair_first)} pair_first but {len(msg.pair_second)} "
-                         f"pair_second entries")
-    pairs = tuple((int(i), int(j)) for i, j in zip(msg.pair_first, msg.pair_second))
-    return Brain(tuple(msg.joints), pairs, np.array(msg.internal, dtype=float),
-                 np.array(msg.coupling, dtype=float))
+    """Rebuild and validate a brain (tol_controller.brain.brain_from_fields)."""
+    return brain_from_fields(msg.joints, msg.internal, msg.pair_first, msg.pair_second,
+                             msg.coupling)

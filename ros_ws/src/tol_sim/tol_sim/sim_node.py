@@ -44,28 +44,21 @@ from visualization_msgs.msg import MarkerArray
 
 from tol_controller.body import (
     DEFAULT_ROBOT,
-    Body,
     RobotFileError,
     load_body,
     resolve_robot_file,
 )
-from tol_controller.brain import Brain, BrainError
 from tol_controller.checks import require_int, require_number
 from tol_controller.controller import ControllerSettings
 from tol_controller.markers import PathTrace, robot_markers
-from tol_controller.messages import body_from_msg, brain_from_msg, stamp, stamp_seconds
+from tol_controller.messages import stamp, stamp_seconds
 from tol_controller.node_main import run_node
 from tol_controller.urdf import to_urdf
 from tol_sim.outcome import SAMPLE_PERIOD, WORKER_LIMITS, path_samples, result_fields
+from tol_sim.requests import LimitError, RequestLimits, checked_request
 from tol_sim.state import clock_msg, joint_state_msg, odom_msg
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
-
-
-class LimitError(ValueError):
-    """A well-formed request beyond this worker's limits (max_duration, max_brains,
-    max_targets, max_request_seconds): refused as REFUSED_LIMIT, which another worker with
-    higher limits may serve, not as a request that cannot be simulated."""
 
 
 def _number_parameter(node: Node, name: str, kind: str) -> float | int:
@@ -107,10 +100,8 @@ class SimNode(Node):
         self._marker_period = 1.0 / publish_rate
         # What one run_trials request may ask for (refused up front, with the limit named).
         # Counts (brains, targets) are integers >= 1, durations positive seconds.
-        self.limits = {
-            name: require_int(name, p(name, default).value, 1) if isinstance(default, int)
-            else require_number(name, p(name, default).value, 0, strict=True)
-            for name, default in WORKER_LIMITS.items()}
+        self.limits = RequestLimits(**{name: p(name, default).value
+                                       for name, default in WORKER_LIMITS.items()})
         self.physics, self.control = physics, control
         self.steps_per_control = physics.steps_per(control.dt, "the control period")
         if self.lockstep:
@@ -120,7 +111,7 @@ class SimNode(Node):
                 self.steps_per_control, physics.steps_per(SAMPLE_PERIOD, "the sample period"))
         else:
             self.steps_per_publish = physics.steps_per(1.0 / publish_rate, "the publish period")
-        self.runner = TrialRunner(physics, control, self.limits["max_duration"])
+        self.runner = TrialRunner(physics, control, self.limits.max_duration)
         self._trial_lock = threading.Lock()
 
         # In lockstep the simulation runs as fast as its controller answers, and every state it
@@ -299,46 +290,6 @@ class SimNode(Node):
                 return
 
     # -- fast trials --------------------------------------------------------------------
-    def _checked_request(self, req) -> tuple[Body, list[Brain]]:
-        """The body and brains of a request, everything checked against the limits before any
-        trial runs; a RobotFileError (BodyError, BrainError) or ValueError naming what is
-        wrong, LimitError when
-        the request is well formed but beyond this worker's limits."""
-        lim = self.limits
-        if not req.brains:
-            raise ValueError("no brains")
-        if not req.targets:
-            raise ValueError("no targets")
-        require_number("duration", req.duration, 0, strict=True)
-        if len(req.brains) > lim["max_brains"]:
-            raise LimitError(f"{len(req.brains)} brains: more than max_brains "
-                             f"({lim['max_brains']})")
-        if len(req.targets) > lim["max_targets"]:
-            raise LimitError(f"{len(req.targets)} targets: more than max_targets "
-                             f"({lim['max_targets']})")
-        if req.duration > lim["max_duration"]:
-            raise LimitError(f"duration: {req.duration:g} s, more than max_duration "
-                             f"({lim['max_duration']:g} s)")
-        total = len(req.brains) * len(req.targets) * req.duration
-        if total > lim["max_request_seconds"]:
-            raise LimitError(f"{len(req.brains)} brains x {len(req.targets)} targets x "
-                             f"{req.duration:g} s = {total:g} simulated seconds: more than "
-                             f"max_request_seconds ({lim['max_request_seconds']:g}); split the "
-                             f"request")
-        for k, t in enumerate(req.targets):
-            if not all(math.isfinite(v) for v in (t.x, t.y)):
-                raise ValueError(f"targets[{k}]: must be finite, got ({t.x}, {t.y})")
-        body = body_from_msg(req.body)
-        brains = []
-        for k, msg in enumerate(req.brains):
-            try:
-                brain = brain_from_msg(msg)
-                brain.check_fits(body)
-            except BrainError as exc:
-                raise BrainError(f"brains[{k}]: {exc}") from None
-            brains.append(brain)
-        return body, brains
-
     def on_run_trials(self, request: RunTrials.Request,
                       response: RunTrials.Response) -> RunTrials.Response:
         """Run every brain toward every target. A malformed request is refused with the
@@ -346,7 +297,9 @@ class SimNode(Node):
         so no request can stop this node serving the next."""
         req = request.request
         try:
-            body, brains = self._checked_request(req)
+            body, brains = checked_request(req.body.modules, req.body.name, req.brains,
+                                           [(t.x, t.y) for t in req.targets], req.duration,
+                                           self.limits)
         except LimitError as exc:
             return self._refuse(response, req.id, str(exc), RunTrials.Response.REFUSED_LIMIT)
         except (RobotFileError, ValueError) as exc:
