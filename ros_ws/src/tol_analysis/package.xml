@@ -13,7 +13,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- From PyPI: the keys are defined in packaging/rosdep.yaml (README, "On a stock ROS 2"). -->
+  <!-- From PyPI: the keys are defined in packaging/rosdep.yaml (docs/install.md, "On a stock ROS 2 Jazzy install"). -->
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
   <!-- Only to render robot pictures (the analysis without robot pictures skips it). -->

@@ -23,7 +23,7 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <!-- From PyPI: the keys are defined in packaging/rosdep.yaml (README, "On a stock ROS 2"). -->
+  <!-- From PyPI: the keys are defined in packaging/rosdep.yaml (docs/install.md, "On a stock ROS 2 Jazzy install"). -->
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
 

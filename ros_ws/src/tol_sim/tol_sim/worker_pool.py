@@ -7,7 +7,7 @@ Starts N ``sim_node`` processes (``live:=false``) in namespaces
 ``/tol_pool_<host>_<pid>_<k>`` -- unique across hosts and pools -- passes them every
 ``--ros-args`` argument (their physics and controller settings), starts one again when it dies,
 and stops them all on Ctrl-C or SIGTERM. An experiment or campaign with ``--discover`` finds
-them over DDS (the same ROS_DOMAIN_ID; SUBNET discovery or a discovery server, see the README),
+them over DDS (the same ROS_DOMAIN_ID; SUBNET discovery or a discovery server: docs/scale.md),
 checks that their settings are the run's, and sends them work; it notices a pool that goes
 away (its workers stop reporting) and one that comes back. Nothing here uses rclpy: the pool is
 a process supervisor, the workers are the ROS nodes.
