@@ -11,26 +11,26 @@ from pathlib import Path
 
 import pytest
 from rosproc import ROS2, ros_env
-from test_experiment import TINY, essence
-
-from tol_evolution.run.evolution import KILL_AFTER_ENV
+from test_experiment import TINY, command, essence
 
 pytestmark = pytest.mark.ros
 MODES = ("evolution_only", "evolution_learning")
 
 
-def campaign(domain: int, out: Path, *extra: str, env=None) -> subprocess.CompletedProcess:
-    return subprocess.run([str(ROS2), "run", "tol_evolution", "campaign", "--preset", TINY,
+def campaign(domain: int, out: Path, *extra: str,
+             killed_after: int = 0) -> subprocess.CompletedProcess:
+    """The campaign of both methods, one seed; with ``killed_after`` SIGKILLed right after one
+    of its runs recorded that many trials (killed_after.py)."""
+    return subprocess.run([*command("campaign", killed_after), "--preset", TINY,
                            "--repetitions", "1", "--workers", "2", "--out", str(out),
                            "--no-robots", *extra],
-                          env={**ros_env(domain), **(env or {})}, capture_output=True,
-                          text=True, timeout=600)
+                          env=ros_env(domain), capture_output=True, text=True, timeout=600)
 
 
 def test_campaign_killed_and_run_again_ends_with_every_run_as_if_run_alone(ros_domain,
                                                                          tmp_path):
     out = tmp_path / "c"
-    killed = campaign(ros_domain, out, env={KILL_AFTER_ENV: "150"})
+    killed = campaign(ros_domain, out, killed_after=150)
     assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
     done = campaign(ros_domain, out)
     assert done.returncode == 0, done.stderr[-3000:]

@@ -12,6 +12,7 @@ import os
 import re
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -20,18 +21,27 @@ from rosbags.highlevel import AnyReader
 from rosproc import ROS2, ros_env
 
 from tol_evolution.bag.reader import read_run
-from tol_evolution.run.evolution import KILL_AFTER_ENV
 
 pytestmark = pytest.mark.ros
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
 SEED = 3
+# Runs a command so that it kills itself right after recording N trials (the crash tests').
+KILLED_AFTER = str(Path(__file__).with_name("killed_after.py"))
+
+
+def command(name: str, killed_after: int = 0) -> list[str]:
+    """How to start tol_evolution's ``name``: as `ros2 run` does, or with ``killed_after``
+    through killed_after.py, SIGKILLed right after recording that many trials of a run."""
+    if killed_after:
+        return [sys.executable, KILLED_AFTER, str(killed_after), name]
+    return [str(ROS2), "run", "tol_evolution", name]
 
 
 def experiment(domain: int, out: Path, mode: str, *extra: str,
-               env: dict[str, str] | None = None) -> subprocess.Popen:
-    return subprocess.Popen([str(ROS2), "run", "tol_evolution", "experiment", "--preset", TINY,
+               killed_after: int = 0) -> subprocess.Popen:
+    return subprocess.Popen([*command("experiment", killed_after), "--preset", TINY,
                              "--mode", mode, "--seed", str(SEED), "--out", str(out), *extra],
-                            env={**ros_env(domain), **(env or {})}, stdout=subprocess.PIPE,
+                            env=ros_env(domain), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
@@ -183,10 +193,11 @@ def _wait_for_trials(out: Path, proc: subprocess.Popen, n_bytes: int, timeout: f
 def test_kill_9_and_resume_ends_exactly_like_the_uninterrupted_run(ros_domain, tmp_path,
                                                                    reference):
     out = tmp_path / "killed"
-    # The run kills itself (SIGKILL) right after recording its 100th trial: the same point in
-    # every test run; what reached the disk is the chunks written before it.
+    # The run is killed (SIGKILL) right after recording its 100th trial, by the test's bag
+    # writer (killed_after.py): the same point in every test run; what reached the disk is the
+    # chunks written before it.
     proc = experiment(ros_domain, out, "evolution_learning", "--workers", "2",
-                      env={KILL_AFTER_ENV: "100"})
+                      killed_after=100)
     proc.communicate(timeout=300)
     assert proc.returncode in (-signal.SIGKILL, 128 + signal.SIGKILL)
     partial = read_run(out)

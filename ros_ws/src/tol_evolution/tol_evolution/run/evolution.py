@@ -18,7 +18,6 @@ import fcntl
 import json
 import os
 import platform
-import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -58,9 +57,6 @@ RUN_FILE = "run.json"
 # What a run directory holds: the run file, its lock, the bag and the spawned workers' logs.
 LOCK_FILE = "run.lock"
 RUN_ENTRIES = frozenset({RUN_FILE, LOCK_FILE, "bag", "workers"})
-# For crash tests: a run kills itself with SIGKILL right after recording this many new trials,
-# so a test interrupts it at the same point every time (unset or 0: never).
-KILL_AFTER_ENV = "TOL_TEST_KILL_AFTER_TRIALS"
 
 
 class RunError(RuntimeError):
@@ -115,7 +111,6 @@ class EvolutionRun:
         self.evaluations = 0
         self.trials = 0
         self._new_trials = 0
-        self._kill_after = int(os.environ.get(KILL_AFTER_ENV, "0") or 0)
         self._lock_handle = None
 
     # -- genome operations (all randomness from the generators the EA hands in) ----------
@@ -261,9 +256,6 @@ class EvolutionRun:
         for s in scores:
             writer.write("/trials", trial_record(s, self.cfg.record.path_every))
             self._new_trials += 1
-            if self._new_trials == self._kill_after:
-                # The crash test's kill point (KILL_AFTER_ENV): as kill -9, nothing flushed.
-                os.kill(os.getpid(), signal.SIGKILL)
 
     def _record_individual(self, writer: BagWriter, c: Candidate, body: Body,
                            r: RobotResult) -> None:
