@@ -16,7 +16,13 @@ from tol_evolution.optim.revde import RevDEkNN, RevDEParams
 from tol_evolution.results.scores import PHASE_INHERITED, PHASE_LEARNING, RobotResult, TrialScore
 from tol_evolution.run.assessment import Batch, brain_fitness, learning_batches, score_batch
 from tol_evolution.run.fitness import FitnessParams, score_path, target_point
-from tol_evolution.run.scheduler import InProcessBackend, NotServed, Progress, Scheduler
+from tol_evolution.run.scheduler import (
+    InProcessBackend,
+    NotServed,
+    Progress,
+    Rerouted,
+    Scheduler,
+)
 from tol_sim.outcome import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, TrialOutcome
 from tol_sim.trial import TrialRunner
 
@@ -84,10 +90,12 @@ class FakeBackend:
     answer in reverse order. Records every submission."""
 
     def __init__(self, capacity: int = 2, fail_first: bool = False, fail_always: bool = False,
-                 reverse: bool = False, decline: int = 0) -> None:
+                 reverse: bool = False, decline: int = 0,
+                 decline_as: type[Rerouted] = NotServed) -> None:
         self.capacity, self.fail_first, self.fail_always = capacity, fail_first, fail_always
         self.reverse = reverse
-        self.decline = decline                    # answer NotServed to the first N requests
+        self.decline = decline                    # answer decline_as to the first N requests
+        self.decline_as = decline_as
         self.submitted: list[str] = []            # labels (a part of a batch has its own)
         self.batches: list[tuple[int, int]] = []  # (robot, iteration) of each submission
         self.brains = 0
@@ -104,7 +112,8 @@ class FakeBackend:
         self.brains += len(batch.brains)
         if self.decline > 0:
             self.decline -= 1
-            self._pending.append((ticket, NotServed("beyond max_duration (10 s)"), "sim_small"))
+            self._pending.append((ticket, self.decline_as("beyond max_duration (10 s)"),
+                                  "sim_small"))
         elif self.fail_always or (self.fail_first and first):
             self._pending.append((ticket, RuntimeError("worker died"), "sim_flaky"))
         else:
@@ -344,11 +353,13 @@ def test_scheduler_gives_up_after_max_retries_naming_the_batch():
     assert rec.calls == []
 
 
-def test_a_request_not_served_goes_elsewhere_without_counting_as_an_attempt():
-    """More declines of one batch than max_retries allows failures: none is a failed
-    attempt, so the run ends, with the same results, and each decline is recorded."""
+@pytest.mark.parametrize("rerouted", [NotServed, Rerouted])
+def test_a_request_rerouted_goes_elsewhere_without_counting_as_an_attempt(rerouted):
+    """More answers of one batch that send it elsewhere (not served, or any Rerouted: a
+    broken answer) than max_retries allows failures: none is a failed attempt, so the run
+    ends, with the same results, and each is recorded."""
     reference, ref_rec, _ = run_scheduler(FakeBackend(), robots=(1,))
-    backend = FakeBackend(capacity=1, decline=4)
+    backend = FakeBackend(capacity=1, decline=4, decline_as=rerouted)
     results, rec, _ = run_scheduler(backend, robots=(1,), max_retries=2)
     assert backend.batches[:5] == [(1, 0)] * 5       # the first batch, declined 4 times
     assert [e[:2] for e in rec.events] == [("worker_failed", "sim_small")] * 4

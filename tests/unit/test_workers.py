@@ -15,9 +15,15 @@ from tol_msgs.srv import RunTrials
 
 from tol_controller.body import parse_body
 from tol_controller.brain import Brain
-from tol_evolution.ros.workers import RosWorkers, WorkerError, _Worker, settings_problem
+from tol_evolution.ros.workers import (
+    BrokenAnswer,
+    RosWorkers,
+    WorkerError,
+    _Worker,
+    settings_problem,
+)
 from tol_evolution.run.assessment import Batch
-from tol_evolution.run.scheduler import NotServed
+from tol_evolution.run.scheduler import NotServed, Rerouted
 from tol_sim.outcome import STATUS_INVALID, STATUS_OK
 
 BODY = parse_body({"type": "core", "children": {"left": {"type": "hinge"}}}, name="one-hinge")
@@ -327,18 +333,20 @@ def test_an_answer_that_is_not_what_a_sim_node_gives_is_a_failure_to_retry(pool,
 def test_a_worker_answering_garbage_is_dropped_before_it_can_end_the_run(pool):
     """It answers at once, so it is always the least busy: counted as failed attempts, its
     broken answers would draw every retry of a batch and end the run after max_retries. They
-    are not counted (NotServed), and after two in a row the worker is no longer used."""
+    are not counted (BrokenAnswer is Rerouted: served badly, not "not served"), and after two
+    in a row the worker is no longer used."""
     bad, good = pool.workers
     for ticket in range(2):
         pool.submit(ticket, batch())             # 0 -> /w_0, 1 -> /w_1
     bad.client.futures[0]._result = answer(bad.client.futures[0].request, n=1)
     [(_, first, _)] = poll_until(pool, 1)
-    assert isinstance(first, NotServed) and isinstance(first, WorkerError)
+    assert isinstance(first, BrokenAnswer) and isinstance(first, Rerouted)
+    assert isinstance(first, WorkerError) and not isinstance(first, NotServed)
     assert not bad.unfit                         # one broken answer: still used
     pool.submit(2, batch())                      # the least busy: /w_0 again
     bad.client.futures[1]._result = answer(bad.client.futures[1].request, n=1)
     [(_, second, worker)] = poll_until(pool, 1)
-    assert isinstance(second, NotServed) and worker == "/w_0"
+    assert isinstance(second, BrokenAnswer) and worker == "/w_0"
     assert bad.unfit.startswith("its last 2 answers were broken (the last: 1 results for 2")
     pool.submit(3, batch())
     assert len(good.calls) == 2 and not bad.calls

@@ -1,4 +1,4 @@
-"""Simulator workers over ROS: a Backend for the Scheduler that sends each batch of trials to
+"""Simulator workers over ROS: a TrialBackend for the Scheduler that sends each batch of trials to
 an idle ``sim_node`` (service ``run_trials``) and keeps every worker busy.
 
 Workers are either started here (``spawn``: ``sim_node`` processes in namespaces
@@ -31,7 +31,7 @@ from tol_msgs.srv import RunTrials
 
 from tol_controller.messages import body_to_msg, brain_to_msg
 from tol_evolution.run.assessment import Batch
-from tol_evolution.run.scheduler import NotServed
+from tol_evolution.run.scheduler import NotServed, Rerouted
 from tol_sim.outcome import SAMPLE_PERIOD, STATUS_INVALID, TrialOutcome, outcome_from_result
 from tol_sim.worker_pool import start_worker
 
@@ -42,11 +42,12 @@ class WorkerError(RuntimeError):
     """A batch that a worker could not answer (died, timed out, broke the protocol)."""
 
 
-class BrokenAnswer(WorkerError, NotServed):
+class BrokenAnswer(WorkerError, Rerouted):
     """A worker's answer that is not what a sim_node gives (wrong count, order, paths): the
-    request goes to another worker without counting as a failed attempt -- a worker answering
-    garbage at once would otherwise draw every retry of a batch and end the run -- and after
-    BROKEN_ANSWERS in a row the worker is no longer used."""
+    worker served the request, badly. It is Rerouted: the request goes to another worker
+    without counting as a failed attempt -- a worker answering garbage at once would otherwise
+    draw every retry of a batch and end the run -- and after BROKEN_ANSWERS in a row the worker
+    is no longer used."""
 
 
 # Broken answers in a row after which a worker is no longer used.
@@ -177,7 +178,7 @@ def _spin_once(node: Node, timeout: float) -> None:
 
 
 class RosWorkers:
-    """Backend over sim_node workers (the Scheduler's Backend protocol).
+    """sim_node workers as the Scheduler's TrialBackend.
 
     ``node`` makes the service clients and is spun by ``spin(node, timeout)`` (rclpy's
     spin_once; tests pass their own).
@@ -376,7 +377,7 @@ class RosWorkers:
             w.ready = True
         self._started = True
 
-    # -- Backend ----------------------------------------------------------------------
+    # -- TrialBackend -----------------------------------------------------------------
     def free(self) -> int:
         return sum(self.depth - len(w.calls) for w in self.workers if self._usable(w))
 

@@ -38,7 +38,7 @@ from tol_evolution.run.config import (
     validate_mode,
 )
 from tol_evolution.run.evolution import EvolutionRun, RunError
-from tol_evolution.run.scheduler import Backend, Finished
+from tol_evolution.run.scheduler import Finished, TrialBackend
 
 CAMPAIGN_FILE = "campaign.json"
 
@@ -57,7 +57,7 @@ class SharedBackend:
     see the last slot, so a batch without a slot waits here and goes out as soon as one is
     free (the backend is never asked to take more than it has)."""
 
-    def __init__(self, backend: Backend, poll_interval: float = 0.02) -> None:
+    def __init__(self, backend: TrialBackend, poll_interval: float = 0.02) -> None:
         self.backend = backend
         self.poll_interval = poll_interval
         self._lock = threading.Lock()
@@ -107,7 +107,7 @@ class SharedBackend:
 
 
 class _View:
-    """The Backend protocol for one run of a SharedBackend."""
+    """The TrialBackend protocol for one run of a SharedBackend."""
 
     def __init__(self, shared: SharedBackend) -> None:
         self.shared = shared
@@ -166,7 +166,7 @@ class Campaign:
     runs' events (worker failures, resumes, repairs), prefixed with the run's name."""
 
     def __init__(self, config: ExperimentConfig, modes: list[str], repetitions: int,
-                 out_dir: str | Path, backend: Backend, log: Callable[[str], None] = print,
+                 out_dir: str | Path, backend: TrialBackend, log: Callable[[str], None] = print,
                  progress_every: float = 10.0, brains_per_request: int = 1) -> None:
         if not modes:
             raise RunError("a campaign needs at least one method")

@@ -50,7 +50,7 @@ from tol_evolution.run.config import (
     same_run_file,
     validate_mode,
 )
-from tol_evolution.run.scheduler import Backend, Progress, Scheduler, TrialsFailed
+from tol_evolution.run.scheduler import Progress, Scheduler, TrialBackend, TrialsFailed
 
 _RNG_LEARN = 1
 RUN_FILE = "run.json"
@@ -88,7 +88,7 @@ class Genomes:
 
 class EvolutionRun:
     def __init__(self, config: ExperimentConfig, mode: str, seed: int, out_dir: str | Path,
-                 backend: Backend, resume: bool = False,
+                 backend: TrialBackend, resume: bool = False,
                  log: Callable[[str], None] = print, brains_per_request: int = 1) -> None:
         validate_mode(mode)
         if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:

@@ -1,4 +1,4 @@
-"""Running robot assessments over a backend: the Scheduler, the Backend protocol and the
+"""Running robot assessments over a backend: the Scheduler, the TrialBackend protocol and the
 in-process backend. No rclpy and no pybullet here (the ROS backend is tol_evolution.ros.workers;
 the in-process backend is handed a tol_sim TrialRunner).
 
@@ -7,8 +7,9 @@ The Scheduler keeps every worker of the backend busy: it advances each robot's t
 (so several workers share one robot's learning iteration), sends the requests, puts the parts
 of a batch back together, scores it and hands the scores back to the task. A request that
 fails goes back to the front of the queue and to another worker, up to ``max_retries`` times;
-one a worker declined without trying it (NotServed: beyond that worker's limits) goes back too,
-and does not count as an attempt.
+one the backend hands back Rerouted goes back too, and does not count as an attempt: the
+worker did not serve it (NotServed: beyond that worker's limits, or the backend stopped using
+the worker) or served it with an answer that cannot be used (the ROS backend's BrokenAnswer).
 
 Determinism: the tasks do not depend on the order batches finish in (each robot's task sees only
 its own batches, in order), so results do not depend on the number of workers.
@@ -37,21 +38,31 @@ class TrialsFailed(RuntimeError):
     with the wrong number of outcomes): the run cannot go on; the message names the batch."""
 
 
-class NotServed(Exception):
-    """A backend's answer for a request that a worker declined without trying it (it is beyond
-    that worker's limits, and the backend no longer uses the worker): the request goes to
-    another worker and does not count as a failed attempt. A backend left with no worker that
-    can serve raises instead of answering NotServed for ever."""
+class Rerouted(Exception):
+    """A backend's answer that says a request must go to another worker, without counting as a
+    failed attempt: what happened says nothing of the trials, only of that worker. A backend
+    left with no worker that can serve raises instead of answering Rerouted for ever."""
 
 
-class Backend(Protocol):
-    """Runs batches. ``submit`` may only be called while ``free() > 0``."""
+class NotServed(Rerouted):
+    """A request a worker did not serve: it declined it without trying (beyond that worker's
+    limits), or the backend withdrew it from a worker it no longer uses."""
+
+
+class TrialBackend(Protocol):
+    """Runs batches of trials (a RunTrials request each) for the Scheduler: the in-process
+    backend below, the ROS workers (ros/workers.py), a campaign's share of one
+    (run/campaign.py). ``submit`` may only be called while ``free() > 0``."""
 
     def free(self) -> int: ...
     def submit(self, ticket: int, batch: Batch) -> None: ...
     def poll(self, timeout: float) -> list[Finished]:
         """Finished tickets: (ticket, outcomes or the error, worker name)."""
         ...
+
+
+# The old name, until benchmarks/ (scripts/bench.py) imports TrialBackend.
+Backend = TrialBackend
 
 
 class InProcessBackend:
@@ -122,7 +133,7 @@ class Scheduler:
     ``on_event`` records failures; ``progress`` is called about every 10 s.
     """
 
-    def __init__(self, backend: Backend, fitness: FitnessParams,
+    def __init__(self, backend: TrialBackend, fitness: FitnessParams,
                  on_scores: Callable[[list[TrialScore]], None],
                  on_event: Callable[[str, str, int | None, str], None],
                  cache: dict[tuple, TrialScore] | None = None,
@@ -211,7 +222,7 @@ class Scheduler:
         """Take one finished request: retry it if it failed, else store its outcomes and, with
         the batch complete, score it, record its new trials and advance its task."""
         ob = self._open[bid]
-        if isinstance(outcome, NotServed):
+        if isinstance(outcome, Rerouted):
             self.on_event(EVENT_WORKER_FAILED, worker, ob.robot,
                           f"{part.label}: {outcome} (not served: sent to another worker)")
             self._queue.appendleft((bid, part))
