@@ -1,7 +1,7 @@
 """Geometry of the modular robots: module sizes and masses, and a body's rigid links.
 
 Pure numpy (no simulator), so the simulator, the URDF export and a physical robot's tools share
-one description. Sizes and masses follow the RoboGen modules of the authors' code (SPEC-NOTES).
+one description. Sizes and masses follow the authors' RoboGen modules (docs/decisions.md).
 Every rigid group of modules (the core, or a hinge's moving side, with the bricks and hinge
 frames fixed to it) is one link; a robot has one link more than it has hinges. Frames: the
 body frame is the core's centre with x along its front face; a module's x axis points away

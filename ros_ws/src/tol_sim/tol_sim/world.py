@@ -1,7 +1,7 @@
 """PyBullet world: one modular robot on a plane, built from a tol_controller Body.
 
-Geometry and masses are tol_controller.geometry's (the RoboGen modules of the authors' code,
-SPEC-NOTES). Every rigid group of modules (the core or a hinge's moving side, with the bricks
+Geometry and masses are tol_controller.geometry's (the authors' RoboGen modules, see
+docs/decisions.md). Every rigid group of modules (the core or a hinge's moving side, its bricks
 and hinge frames fixed to it) becomes one PyBullet link with a compound box shape, so a robot
 has as many links as hinges: the cheapest exact articulation. Each World owns its own PyBullet
 client (DIRECT by default), so many worlds run side by side in one process, and ``reset``
@@ -39,7 +39,7 @@ class PhysicsSettings:
     # hovering within 2 cm of the ground a contact to solve, about 20 % of the step time.
     contact_threshold: float = 0.002
     friction: float = 1.0                # lateral friction of modules and ground
-    # Servo (SPEC-NOTES, the authors' motor): the joint follows its command as a first-order
+    # Servo (docs/physics.md, the authors' motor): the joint follows its command as a first-order
     # servo, velocity = servo_gain x (command - position), capped at max_velocity, torque <=
     # max_effort, time constant 1 / servo_gain (0.139 s) whatever the physics rate. 0.9 / 0.125
     # s is the authors' clamp(0.9 error, +-1) / 0.125 s (its 8 rad/s clamp lies above

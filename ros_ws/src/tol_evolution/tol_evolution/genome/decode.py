@@ -57,7 +57,8 @@ MAX_MODULES = 10
 CHOICES = ("highest", "lowest")
 
 # Named gait scales: the weight range a brain CPPN output o in [-1, 1] is mapped onto. One CPG
-# oscillates at |w| rad/s, so the range sets how fast gaits can be (SPEC-NOTES, "Weight scale").
+# oscillates at |w| rad/s, so the range sets how fast gaits can be (docs/decisions.md, "Gait
+# scale").
 GAIT_SCALES: dict[str, tuple[float, float]] = {
     "authors": (-3.0, 1.0),    # the authors' code: w = 2 o - 1
     "symmetric": (-3.0, 3.0),  # the same span centred on 0: w = 3 o

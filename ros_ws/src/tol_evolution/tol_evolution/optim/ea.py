@@ -1,7 +1,7 @@
 """(mu + lambda) evolution of robot genomes, in the ask/tell shape of pyribs.
 
 The evolution node only does "ask -> build and assess the robots -> tell"; this module holds
-every decision of the outer loop (the paper's section "Experiment parameters", SPEC-NOTES
+every decision of the outer loop (the paper's section "Experiment parameters", docs/evolution.md
 "Evolution") and knows nothing of genomes: the caller passes ``init``, ``crossover`` and
 ``mutate`` callables, so the same optimizer runs on CPPN pairs, or on toy vectors in tests.
 

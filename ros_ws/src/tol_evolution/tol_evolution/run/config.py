@@ -61,7 +61,8 @@ FUTURE_MODES: tuple[str, ...] = ("lamarckian",)
 CHOOSE_RULES: tuple[str, ...] = CHOICES
 
 # The NEAT mutation parameters a config sets (genome.neat); their defaults are cppn.NeatParams's
-# (SPEC-NOTES; weight_sigma 0.2 as the authors' MultiNEAT perturbation, uniform in +-0.2).
+# (docs/evolution.md "Genotypes"; weight_sigma 0.2 as the authors' MultiNEAT perturbation,
+# uniform in +-0.2: docs/decisions.md).
 NEAT_PROBABILITIES: tuple[str, ...] = ("add_connection", "add_node", "weight_mutation",
                                        "activation_mutation", "weight_replace")
 NEAT_KEYS: tuple[str, ...] = (*NEAT_PROBABILITIES, "weight_sigma", "max_weight",
@@ -98,7 +99,7 @@ class TrialParams:
 
 @dataclass(frozen=True)
 class GenomeParams:
-    """Body decoding and CPPN genome parameters (SPEC-NOTES "Body genotype")."""
+    """Body decoding and CPPN genome parameters (docs/evolution.md "Genotypes")."""
 
     max_modules: int = 10                      # including the core
     choose: str = "highest"                    # which CPPN output score wins

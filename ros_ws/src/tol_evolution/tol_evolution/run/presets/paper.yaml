@@ -1,6 +1,7 @@
 # Paper preset: Luo et al., "The Effects of Learning in Morphologically Evolving Robot Systems"
-# (Table 2 "Main experiment parameters", Table 1 RevDEknn, the text), and SPEC-NOTES where the
-# paper is silent. This file is complete: it is the root every other configuration starts from.
+# (Table 2 "Main experiment parameters", Table 1 RevDEknn, the text), and the authors' code where
+# the paper is silent (docs/decisions.md, docs/evolution.md). This file is complete: it is the
+# root every other configuration starts from.
 #
 # Your own file may be partial: `base: paper` (the default) or `base: quick` names the preset it
 # starts from, and every key it sets replaces the base's value (mappings merge key by key, lists
