@@ -27,6 +27,7 @@ tol_controller.controller; this file is wiring.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
@@ -54,48 +55,54 @@ from tol_controller.controller import (
 from tol_controller.lockstep import LockstepTicks, Tick
 from tol_controller.markers import target_marker
 from tol_controller.messages import stamp, stamp_seconds
-from tol_controller.node_main import run_node
+from tol_controller.node_main import declare_settings, run_node
+from tol_controller.parameters import group
 from tol_controller.steering import yaw_from_quaternion
+
+
+@dataclass(frozen=True)
+class ControllerNodeSettings:
+    """controller_node's parameters: the robot and brain files, the fixed target, the
+    controller's settings, what triggers a command, how pose stamps count, where poses come
+    from."""
+
+    robot: str = DEFAULT_ROBOT
+    brain: str = ""                     # '' : the robot file's brain (spider.brain.json)
+    target: tuple[float, ...] = (10.0, 0.0)
+    control: ControllerSettings = field(default_factory=ControllerSettings, metadata=group(
+        only=("control_rate", "integrator", "steering_exponent", "input_timeout",
+              "target_timeout")))
+    trigger: str = "timer"
+    stamps: str = "auto"
+    pose_source: str = "odom"
+
+    def __post_init__(self) -> None:
+        for name, choices in (("stamps", ("auto", "arrival")), ("trigger", ("timer", "pose")),
+                              ("pose_source", ("odom", "pose"))):
+            value = getattr(self, name)
+            if value not in choices:
+                raise ValueError(f"parameter {name} must be {choices[0]!r} or {choices[1]!r}, "
+                                 f"got {value!r}")
+        target = [float(v) for v in self.target]
+        if len(target) != 2:
+            raise ValueError(f"parameter target must be [x, y], got {target}")
+        object.__setattr__(self, "target", tuple(require_number(f"target[{k}]", v)
+                                                 for k, v in enumerate(target)))
 
 
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller_node")
-        p = self.declare_parameter
-        robot = p("robot", DEFAULT_ROBOT).value
-        brain_param = p("brain", "").value
-        target = [float(v) for v in p("target", [10.0, 0.0]).value]
-        settings = ControllerSettings(
-            control_rate=float(p("control_rate", float(ControllerSettings.control_rate)).value),
-            integrator=str(p("integrator", ControllerSettings.integrator).value),
-            steering_exponent=float(p("steering_exponent",
-                                      float(ControllerSettings.steering_exponent)).value),
-            input_timeout=float(p("input_timeout", float(ControllerSettings.input_timeout)).value),
-            target_timeout=float(p("target_timeout",
-                                   float(ControllerSettings.target_timeout)).value),
-        )
-        self.trigger = p("trigger", "timer").value
-        self.stamps = p("stamps", "auto").value
-        pose_source = p("pose_source", "odom").value
-        if self.stamps not in ("auto", "arrival"):
-            raise ValueError(f"parameter stamps must be 'auto' or 'arrival', got "
-                             f"{self.stamps!r}")
-        if self.trigger not in ("timer", "pose"):
-            raise ValueError(f"parameter trigger must be 'timer' or 'pose', got {self.trigger!r}")
-        if pose_source not in ("odom", "pose"):
-            raise ValueError(f"parameter pose_source must be 'odom' or 'pose', got "
-                             f"{pose_source!r}")
-        if len(target) != 2:
-            raise ValueError(f"parameter target must be [x, y], got {target}")
-        target = [require_number(f"target[{k}]", v) for k, v in enumerate(target)]
-
-        body_path = resolve_robot_file(robot)
-        brain_path = brain_param or str(brain_file_for(body_path))
+        s = declare_settings(self, ControllerNodeSettings)
+        settings, pose_source = s.control, s.pose_source
+        self.trigger, self.stamps = s.trigger, s.stamps
+        body_path = resolve_robot_file(s.robot)
+        brain_path = s.brain or str(brain_file_for(body_path))
         body = load_body(body_path)
         brain = load_brain(brain_path)
         self.controller = TargetedLocomotionController(body, brain, settings)
         self.names = body.joint_names
-        self.target = (target[0], target[1])
+        self.target = s.target
         self.target_time: float | None = None   # None: from the parameter, never stale
         self.pose: tuple[float, float, float] | None = None
         self.pose_time: float | None = None

@@ -1,7 +1,18 @@
-"""How every node of the project runs: one ``run_node`` instead of a main() per node.
+"""How every node of the project runs and reads its parameters: ``run_node`` instead of a main()
+per node, ``declare_settings`` instead of declarations one by one.
+
+    class ControllerNode(Node):
+        def __init__(self):
+            super().__init__("controller_node")
+            settings = declare_settings(self, ControllerNodeSettings)
 
     def main(args=None):
         run_node("controller_node", ControllerNode, args, refused=(RobotFileError,))
+
+``declare_settings(node, Settings)`` declares every parameter of a settings dataclass
+(tol_controller.parameters: names, defaults, ROS types), reads them, refuses a parameter the
+node does not have (``unknown parameter 'rat' (did you mean 'rate'?)``) and returns the
+settings, checked by the class (ValueError naming the parameter).
 
 rclpy is initialised, the node made and spun until Ctrl-C or SIGTERM, and it is always shut
 down (its ``shutdown()`` first if it has one: relax the servos, stop threads) and destroyed.
@@ -19,13 +30,18 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from tol_controller.parameters import parameter_specs, settings_from_parameters
+
 Errors = tuple[type[BaseException], ...]
+T = TypeVar("T")
 
 
 def unknown_parameters(node: Node) -> str:
@@ -42,6 +58,20 @@ def unknown_parameters(node: Node) -> str:
         hints.append(f"{name!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
     return (f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(hints)}; this node "
             f"has: {', '.join(known)}")
+
+
+def declare_settings(node: Node, settings: type[T]) -> T:
+    """Declare every parameter of the settings dataclass ``settings`` on ``node``, read them,
+    refuse any parameter given that the node does not have, and return the checked settings
+    (ValueError naming the parameter; a value of another ROS type than the parameter's is
+    rclpy's InvalidParameterTypeException)."""
+    values = {}
+    for spec in parameter_specs(settings):
+        descriptor = ParameterDescriptor(dynamic_typing=spec.dynamic)
+        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
+    if problem := unknown_parameters(node):
+        raise ValueError(problem)
+    return settings_from_parameters(settings, values)
 
 
 def run_node(prog: str, make: Callable[[], Node], args: Sequence[str] | None = None, *,

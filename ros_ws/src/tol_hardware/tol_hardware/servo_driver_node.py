@@ -25,9 +25,9 @@ wiring.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -36,7 +36,8 @@ from std_srvs.srv import Trigger
 
 from tol_controller.body import DEFAULT_ROBOT, RobotFileError, load_body, resolve_robot_file
 from tol_controller.checks import require_choice, require_number
-from tol_controller.node_main import run_node
+from tol_controller.node_main import declare_settings, run_node
+from tol_controller.parameters import ANY_TYPE
 from tol_hardware.backends import BackendError, open_backend
 from tol_hardware.calibration import (
     BACKENDS,
@@ -46,34 +47,47 @@ from tol_hardware.calibration import (
 )
 from tol_hardware.servo import DriverState, ServoDriver
 
-_ANY = ParameterDescriptor(dynamic_typing=True)   # 1 and 1.0 alike; checked below
 _WARN_EVERY = 5.0                                  # s between repeated warnings of one kind
+
+
+@dataclass(frozen=True)
+class ServoDriverSettings:
+    """servo_driver_node's parameters (see the module docstring); the timeouts and the rate take
+    an integer or a float alike."""
+
+    robot: str = DEFAULT_ROBOT
+    calibration: str = ""
+    backend: str = ""
+    command_timeout: float = field(default=0.5, metadata=ANY_TYPE)
+    relax_timeout: float = field(default=2.0, metadata=ANY_TYPE)
+    rate: float = field(default=50.0, metadata=ANY_TYPE)
+    fake_bus: str = ""
+
+    def __post_init__(self) -> None:
+        checked = {
+            "command_timeout": require_number("command_timeout", self.command_timeout, 0,
+                                              strict=True),
+            "relax_timeout": require_number("relax_timeout", self.relax_timeout),
+            "rate": require_number("rate", self.rate, 0, strict=True, maximum=1000.0)}
+        for name, value in checked.items():       # as floats
+            object.__setattr__(self, name, value)
+        if self.backend:
+            require_choice("backend", self.backend, BACKENDS)
 
 
 class ServoDriverNode(Node):
     def __init__(self) -> None:
         super().__init__("servo_driver_node")
-        p = self.declare_parameter
-        robot = str(p("robot", DEFAULT_ROBOT).value)
-        calibration_file = str(p("calibration", "").value)
-        backend = str(p("backend", "").value)
-        command_timeout = require_number("command_timeout",
-                                         p("command_timeout", 0.5, _ANY).value, 0, strict=True)
-        relax_timeout = require_number("relax_timeout", p("relax_timeout", 2.0, _ANY).value)
-        self.rate = require_number("rate", p("rate", 50.0, _ANY).value, 0, strict=True,
-                                   maximum=1000.0)
-        fake_bus = str(p("fake_bus", "").value)
-        if backend:
-            require_choice("backend", backend, BACKENDS)
-
-        body_path = resolve_robot_file(robot)
+        s = declare_settings(self, ServoDriverSettings)
+        self.rate, calibration_file, backend = s.rate, s.calibration, s.backend
+        body_path = resolve_robot_file(s.robot)
         body = load_body(body_path)
         if calibration_file:
             cal = load_calibration(calibration_file, body, backend or None)
         else:
             cal = default_calibration(body, backend or DEFAULT_BACKEND)
-        self.backend = open_backend(cal, fake_bus or None)
-        self.driver = ServoDriver(cal, self.backend, command_timeout, relax_timeout)
+        self.backend = open_backend(cal, s.fake_bus or None)
+        self.driver = ServoDriver(cal, self.backend, s.command_timeout, s.relax_timeout)
         self.names = cal.names
         self._warned_unknown: set[str] = set()
         self._warned_clamp: set[str] = set()
@@ -96,7 +110,7 @@ class ServoDriverNode(Node):
             f"robot {body.name!r} ({body_path}), calibration "
             f"{calibration_file or 'generated default'}: {self.backend.describe()}; "
             f"joints (channel) {wiring}; {self.rate:g} Hz, command_timeout "
-            f"{command_timeout:g} s, relax_timeout {relax_timeout:g} s")
+            f"{s.command_timeout:g} s, relax_timeout {s.relax_timeout:g} s")
 
     def _warn_every(self, kind: str, text: str) -> None:
         now = time.monotonic()

@@ -22,16 +22,15 @@ tol_sim.world / tol_sim.trial; this file is wiring.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import threading
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import rclpy
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as NavPath
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -42,67 +41,59 @@ from tol_msgs.msg import PathSample, TrialResult, WorkerStatus
 from tol_msgs.srv import RunTrials
 from visualization_msgs.msg import MarkerArray
 
-from tol_controller.body import (
-    DEFAULT_ROBOT,
-    RobotFileError,
-    load_body,
-    resolve_robot_file,
-)
+from tol_controller.body import DEFAULT_ROBOT, RobotFileError, load_body, resolve_robot_file
 from tol_controller.checks import require_int, require_number
 from tol_controller.controller import ControllerSettings
 from tol_controller.markers import PathTrace, robot_markers
 from tol_controller.messages import stamp, stamp_seconds
-from tol_controller.node_main import run_node
+from tol_controller.node_main import declare_settings, run_node
+from tol_controller.parameters import group
 from tol_controller.urdf import to_urdf
-from tol_sim.outcome import SAMPLE_PERIOD, WORKER_LIMITS, path_samples, result_fields
+from tol_sim.outcome import SAMPLE_PERIOD, path_samples, result_fields
 from tol_sim.requests import LimitError, RequestLimits, checked_request
 from tol_sim.state import clock_msg, joint_state_msg, odom_msg
 from tol_sim.trial import TrialRunner
 from tol_sim.world import PhysicsSettings, World
 
 
-def _number_parameter(node: Node, name: str, kind: str) -> float | int:
-    """Declare one PhysicsSettings field as a parameter (every field is one, with the class's
-    default); a float field also takes an integer (``-p start_heading:=90``)."""
-    default = getattr(PhysicsSettings, name)
-    if kind == "int":
-        return int(node.declare_parameter(name, default).value)
-    value = node.declare_parameter(name, float(default),
-                                   ParameterDescriptor(dynamic_typing=True)).value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"parameter {name} must be a number, got {value!r}")
-    return float(value)
+@dataclass(frozen=True)
+class SimNodeSettings:
+    """sim_node's parameters: the robot, every physics setting (a float one also takes an
+    integer: ``-p start_heading:=90``), the controller's rate, integrator and steering, the
+    live simulation's pace and viewers' topics, the request limits and the status period."""
+
+    robot: str = DEFAULT_ROBOT
+    physics: PhysicsSettings = field(default_factory=PhysicsSettings,
+                                     metadata=group(numbers=True))
+    control: ControllerSettings = field(default_factory=ControllerSettings, metadata=group(
+        only=("control_rate", "integrator", "steering_exponent")))
+    real_time_factor: float = 1.0
+    lockstep: bool = False
+    live: bool = True
+    # Viewers' topics: at most publish_rate (markers) and 5 Hz (path) of wall-clock time,
+    # however fast the simulation runs; the path keeps a pose every 0.2 s of sim time.
+    publish_rate: float = 40.0
+    markers: bool = True
+    path_length: int = 2000
+    # What one run_trials request may ask for (refused up front, with the limit named).
+    limits: RequestLimits = field(default_factory=RequestLimits, metadata=group())
+    # Sign of life, from its own thread: the executor is busy while a request is served.
+    status_period: float = 1.0
+
+    def __post_init__(self) -> None:
+        require_number("real_time_factor (0 = as fast as possible)", self.real_time_factor, 0)
+        require_number("publish_rate", self.publish_rate, 0, strict=True)
+        require_int("path_length", self.path_length, 1)
+        require_number("status_period", self.status_period, 0, strict=True)
 
 
 class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_node")
-        p = self.declare_parameter
-        self.robot_param = p("robot", DEFAULT_ROBOT).value
-        physics = PhysicsSettings(**{f.name: _number_parameter(self, f.name, f.type)
-                                     for f in dataclasses.fields(PhysicsSettings)})
-        control = ControllerSettings(
-            control_rate=float(p("control_rate", float(ControllerSettings.control_rate)).value),
-            integrator=str(p("integrator", ControllerSettings.integrator).value),
-            steering_exponent=float(p("steering_exponent",
-                                      float(ControllerSettings.steering_exponent)).value),
-        )
-        self.real_time_factor = require_number(
-            "real_time_factor (0 = as fast as possible)", p("real_time_factor", 1.0).value, 0)
-        self.lockstep = bool(p("lockstep", False).value)
-        self.live = bool(p("live", True).value)
-        publish_rate = require_number("publish_rate", p("publish_rate", 40.0).value, 0,
-                                      strict=True)
-        # Viewers' topics: at most publish_rate (markers) and 5 Hz (path) of wall-clock time,
-        # however fast the simulation runs; the path keeps a pose every 0.2 s of sim time.
-        self.markers = bool(p("markers", True).value)
-        self.path_length = require_int("path_length", p("path_length", 2000).value, 1)
-        self._marker_period = 1.0 / publish_rate
-        # What one run_trials request may ask for (refused up front, with the limit named).
-        # Counts (brains, targets) are integers >= 1, durations positive seconds.
-        self.limits = RequestLimits(**{name: p(name, default).value
-                                       for name, default in WORKER_LIMITS.items()})
-        self.physics, self.control = physics, control
+        self.settings = s = declare_settings(self, SimNodeSettings)
+        physics, control = self.physics, self.control = s.physics, s.control
+        self.limits, self.lockstep, self.markers = s.limits, s.lockstep, s.markers
+        self._marker_period = 1.0 / s.publish_rate
         self.steps_per_control = physics.steps_per(control.dt, "the control period")
         if self.lockstep:
             # State goes out at every control tick and every 0.2 s path sample, so a live run
@@ -110,7 +101,8 @@ class SimNode(Node):
             self.steps_per_publish = math.gcd(
                 self.steps_per_control, physics.steps_per(SAMPLE_PERIOD, "the sample period"))
         else:
-            self.steps_per_publish = physics.steps_per(1.0 / publish_rate, "the publish period")
+            self.steps_per_publish = physics.steps_per(1.0 / s.publish_rate,
+                                                       "the publish period")
         self.runner = TrialRunner(physics, control, self.limits.max_duration)
         self._trial_lock = threading.Lock()
 
@@ -122,16 +114,13 @@ class SimNode(Node):
         self.srv = self.create_service(RunTrials, "run_trials", self.on_run_trials)
         self._stop = threading.Event()
         self.thread: threading.Thread | None = None
-        # Sign of life, from its own thread: the executor is busy while a request is served.
-        self.status_period = require_number("status_period", p("status_period", 1.0).value, 0,
-                                            strict=True)
         self.pub_status = self.create_publisher(WorkerStatus, "worker_status",
                                                 qos_profile_sensor_data)
         self._serving = ("", 0, 0)       # request id, trials done, trials total
         self.status_thread = threading.Thread(target=self._status_loop, name="status",
                                               daemon=True)
         self.status_thread.start()
-        if not self.live:
+        if not s.live:
             self.get_logger().info("trial worker ready (live simulation off): service "
                                    f"{self.srv.srv_name}")
             return
@@ -139,7 +128,7 @@ class SimNode(Node):
 
     def _start_live(self, qos: QoSProfile) -> None:
         """Load the robot, create the live topics and start the simulation thread."""
-        path = resolve_robot_file(self.robot_param)
+        path = resolve_robot_file(self.settings.robot)
         self.body = load_body(path)
         self.world = World(self.body, self.physics)
         self.names = self.body.joint_names
@@ -157,7 +146,7 @@ class SimNode(Node):
             latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
             self.pub_markers = self.create_publisher(MarkerArray, "robot_markers", latest)
             self.pub_path = self.create_publisher(NavPath, "path", latest)
-            self.trace = PathTrace(limit=self.path_length)
+            self.trace = PathTrace(limit=self.settings.path_length)
             self._shown = {"markers": -math.inf, "path": -math.inf}
             self._last_sample = -1
             self._steps_per_sample = self.physics.steps_per(SAMPLE_PERIOD, "the sample period")
@@ -168,7 +157,7 @@ class SimNode(Node):
         self.get_logger().info(
             f"robot {self.body.name!r} ({path}): {len(self.body.modules)} modules, joints "
             f"{', '.join(self.names) or 'none'}; physics {self.physics.physics_rate:g} Hz, "
-            f"real_time_factor {self.real_time_factor:g}, lockstep {self.lockstep}")
+            f"real_time_factor {self.settings.real_time_factor:g}, lockstep {self.lockstep}")
         self.thread = threading.Thread(target=self._loop, name="sim", daemon=True)
         self.thread.start()
 
@@ -242,7 +231,7 @@ class SimNode(Node):
         return False
 
     def _loop(self) -> None:
-        w = self.world
+        w, pace = self.world, self.settings.real_time_factor
         wall0, sim0 = time.monotonic(), w.time
         try:
             while not self._stop.is_set() and rclpy.ok():
@@ -262,8 +251,8 @@ class SimNode(Node):
                     if self.markers:
                         self.trace.clear()
                         self._last_sample = -1
-                if self.real_time_factor > 0:
-                    ahead = (w.time - sim0) / self.real_time_factor - (time.monotonic() - wall0)
+                if pace > 0:
+                    ahead = (w.time - sim0) / pace - (time.monotonic() - wall0)
                     if ahead > 0:
                         self._stop.wait(ahead)
         except Exception as exc:  # noqa: BLE001 - report, do not die silently in a thread
@@ -286,7 +275,7 @@ class SimNode(Node):
                 self.pub_status.publish(msg)
             except Exception:  # noqa: BLE001 - the node is shutting down
                 return
-            if self._stop.wait(self.status_period):
+            if self._stop.wait(self.settings.status_period):
                 return
 
     # -- fast trials --------------------------------------------------------------------

@@ -29,15 +29,17 @@ tol_tracking.aruco; this file is wiring.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
 
-from tol_controller.node_main import run_node
+from tol_controller.node_main import declare_settings, run_node
+from tol_controller.parameters import ANY_TYPE
 from tol_tracking.aruco import CorePose, MarkerTracker, load_camera
 from tol_tracking.images import EncodingError, grey_image
 
@@ -48,32 +50,45 @@ class EndOfFrames(Exception):
     """The video file or image sequence given as ``device`` has no more frames."""
 
 
+@dataclass(frozen=True)
+class ArucoNodeSettings:
+    """aruco_pose_node's parameters (see the module docstring); the markers' are checked by
+    MarkerTracker."""
+
+    camera_info: str = ""
+    device: Any = field(default="", metadata=ANY_TYPE)    # a camera index or a path
+    frame_id: str = "odom"
+    rate: float = 30.0
+    image_qos: str = "reliable"
+    dictionary: str = "DICT_4X4_50"
+    core_id: int = 1
+    core_size: float = 0.065
+    reference_id: int = 0
+    reference_size: float = 0.15
+    core_height: float = 0.045
+    reference_hold: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.camera_info:
+            raise ValueError("parameter camera_info: must be the path of the camera's "
+                             "calibration YAML (ROS camera_info or OpenCV), got ''")
+        if self.image_qos not in ("reliable", "best_effort"):
+            raise ValueError(f"parameter image_qos: must be 'reliable' or 'best_effort', got "
+                             f"{self.image_qos!r}")
+        if not self.rate >= 0:
+            raise ValueError(f"parameter rate: must be >= 0, got {self.rate:g}")
+
+
 class ArucoPoseNode(Node):
     def __init__(self) -> None:
         super().__init__("aruco_pose_node")
-        p = self.declare_parameter
-        camera_info = p("camera_info", "").value
-        device = p("device", "", ParameterDescriptor(dynamic_typing=True)).value
-        frame_id = p("frame_id", "odom").value
-        rate = float(p("rate", 30.0).value)
-        image_qos = p("image_qos", "reliable").value
-        if not camera_info:
-            raise ValueError("parameter camera_info: must be the path of the camera's "
-                             "calibration YAML (ROS camera_info or OpenCV), got ''")
-        if image_qos not in ("reliable", "best_effort"):
-            raise ValueError(f"parameter image_qos: must be 'reliable' or 'best_effort', got "
-                             f"{image_qos!r}")
-        if not rate >= 0:
-            raise ValueError(f"parameter rate: must be >= 0, got {rate:g}")
+        s = declare_settings(self, ArucoNodeSettings)
+        camera_info, device, frame_id, rate = s.camera_info, s.device, s.frame_id, s.rate
         self.tracker = MarkerTracker(
-            load_camera(camera_info),
-            dictionary=p("dictionary", "DICT_4X4_50").value,
-            core_id=p("core_id", 1).value,
-            core_size_m=float(p("core_size", 0.065).value),
-            reference_id=p("reference_id", 0).value,
-            reference_size_m=float(p("reference_size", 0.15).value),
-            core_height_m=float(p("core_height", 0.045).value),
-            reference_hold_s=float(p("reference_hold", 0.0).value))
+            load_camera(camera_info), dictionary=s.dictionary, core_id=s.core_id,
+            core_size_m=s.core_size, reference_id=s.reference_id,
+            reference_size_m=s.reference_size, core_height_m=s.core_height,
+            reference_hold_s=s.reference_hold)
         self.frame_id = frame_id
         self.period = 1.0 / rate if rate > 0 else 0.0
         self._last_frame = -1e18             # monotonic time of the last frame processed
@@ -89,7 +104,7 @@ class ArucoPoseNode(Node):
             self._open(device)
             self.create_timer(self.period, self.on_capture)
         else:
-            reliability = (ReliabilityPolicy.RELIABLE if image_qos == "reliable"
+            reliability = (ReliabilityPolicy.RELIABLE if s.image_qos == "reliable"
                            else ReliabilityPolicy.BEST_EFFORT)
             self.create_subscription(Image, "image", self.on_image,
                                      QoSProfile(depth=2, reliability=reliability))

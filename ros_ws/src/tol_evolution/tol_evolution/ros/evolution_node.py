@@ -17,15 +17,16 @@ import json
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from tol_controller.node_main import unknown_parameters
+from tol_controller.node_main import declare_settings
+from tol_controller.parameters import group
 from tol_evolution.ros.workers import RosWorkers, WorkerError
 from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
@@ -139,29 +140,33 @@ def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, spec: PoolSpec, ou
         return run_with_workers(node, cfg, mode, seed, spec, out, resume, print)
 
 
+@dataclass(frozen=True)
+class EvolutionNodeSettings:
+    """evolution_node's parameters: the experiment (preset, mode, seed), its run directory
+    (``out``, required) and the worker pool (PoolSpec's workers, discover, min_workers and
+    discover_wait, which also takes an integer)."""
+
+    preset: str = "quick"
+    mode: str = "evolution_learning"
+    seed: int = 0
+    out: str = ""
+    resume: bool = False
+    pool: PoolSpec = field(default_factory=PoolSpec, metadata=group(numbers=True))
+
+
 def node_main(args: list[str] | None = None) -> None:
     """`evolution_node`: the experiment configured by ROS parameters."""
     rclpy.init(args=args)
     node = rclpy.create_node("evolution_node")
-    p = node.declare_parameter
     try:
-        preset, mode = p("preset", "quick").value, p("mode", "evolution_learning").value
-        seed, out = int(p("seed", 0).value), p("out", "").value
-        resume = bool(p("resume", False).value)
-        wait = p("discover_wait", 60.0, ParameterDescriptor(dynamic_typing=True)).value
-        if isinstance(wait, bool) or not isinstance(wait, (int, float)):
-            raise RunError(f"parameter discover_wait must be a number, got {wait!r}")
-        spec = PoolSpec(int(p("workers", 2).value), bool(p("discover", False).value),
-                        int(p("min_workers", 0).value), float(wait))
-        if problem := unknown_parameters(node):
-            raise RunError(problem)
-        if not out:
+        s = declare_settings(node, EvolutionNodeSettings)
+        if not s.out:
             raise RunError("parameter out (the run directory) is required")
-        if problem := spec.problem(lambda key: f"parameter {key}"):
+        if problem := s.pool.problem(lambda key: f"parameter {key}"):
             raise RunError(problem)
-        cfg = load_config(preset)
-        validate_mode(mode)
-        summary = run_with_workers(node, cfg, mode, seed, spec, out, resume,
+        cfg = load_config(s.preset)
+        validate_mode(s.mode)
+        summary = run_with_workers(node, cfg, s.mode, s.seed, s.pool, s.out, s.resume,
                                    node.get_logger().info)
         node.get_logger().info(f"done: {json.dumps(summary)}")
     except (RunError, WorkerError, ConfigError, ValueError, FileNotFoundError,
