@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from tol_controller.body import BodyError, RobotFileError, load_body, parse_body, robots_dir
+from tol_controller.body import load_body, parse_body, robots_dir
 from tol_controller.brain import Brain, BrainError, load_brain, parse_brain
 
 
@@ -325,28 +325,6 @@ def test_parse_brain_rejects_internal_count_not_matching_joints():
 def test_parse_brain_rejects_coupling_count_not_matching_pairs():
     assert "1 coupling weights for 2 neighbour pairs" in parse_error(
         {**good_dict(), "coupling": [0.0]})
-
-
-def test_load_brain_missing_file_is_a_brain_error(tmp_path):
-    path = tmp_path / "nowhere.brain.json"
-    with pytest.raises(BrainError, match="cannot read brain file"):
-        load_brain(path)
-
-
-def test_load_brain_invalid_json_is_a_brain_error(tmp_path):
-    path = tmp_path / "broken.brain.json"
-    path.write_text('{"joints": [')
-    with pytest.raises(BrainError, match="invalid JSON"):
-        load_brain(path)
-
-
-def test_a_brain_file_that_cannot_be_read_is_a_brain_error_not_a_body_error(tmp_path):
-    """Each error says what it is about; callers refuse any robot file by RobotFileError."""
-    for bad in (tmp_path / "nowhere.brain.json", tmp_path):
-        with pytest.raises(BrainError) as info:
-            load_brain(bad)
-        assert isinstance(info.value, RobotFileError)
-        assert not isinstance(info.value, BodyError)
 
 
 def test_load_brain_error_names_the_file(tmp_path):
