@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from support import random_brain
 
 from tol_controller.body import load_body, robots_dir
 from tol_controller.brain import Brain, BrainError
@@ -35,12 +36,6 @@ RIGHT_T = (0.0, -10.0)  # theta = 0 - atan2(-10, 0) = +pi/2 (right) -> RIGHT gai
 HALF_TURN_GAIN = 1 / 128
 # The first output of every CPG: x = y = sqrt(2)/2, so tanh(sqrt(2)/2) = 0.6089 < 0.785.
 FIRST_OUTPUT = math.tanh(math.sqrt(2) / 2)
-
-
-def random_brain(body, seed: int, scale: float = 1.0) -> Brain:
-    """A brain with weights uniform in [-scale, scale] (scale 1 = the brain weight range)."""
-    rng = np.random.default_rng(seed)
-    return Brain.from_weights(body, rng.uniform(-scale, scale, Brain.size_for(body)))
 
 
 def make(body=SPIDER, seed: int = 0, scale: float = 1.0, **settings):

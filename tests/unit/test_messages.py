@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time as TimeMsg
+from support import random_brain
 from tol_msgs.msg import Body as BodyMsg
 from tol_msgs.msg import Brain as BrainMsg
 from tol_msgs.msg import Module as ModuleMsg
 
 from tol_controller.body import BodyError, load_body, parse_body, robots_dir
-from tol_controller.brain import Brain, BrainError
+from tol_controller.brain import BrainError
 from tol_controller.messages import (
     body_from_msg,
     body_to_msg,
@@ -20,11 +21,6 @@ from tol_controller.messages import (
 
 ROBOTS = ("spider", "snake", "gecko")
 BODIES = {name: load_body(robots_dir() / f"{name}.json") for name in ROBOTS}
-
-
-def random_brain(body, seed: int) -> Brain:
-    rng = np.random.default_rng(seed)
-    return Brain.from_weights(body, rng.uniform(-1.0, 1.0, Brain.size_for(body)))
 
 
 def module(parent, face, mtype, rotation=0):

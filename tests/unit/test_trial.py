@@ -9,6 +9,7 @@ import re
 
 import numpy as np
 import pytest
+from support import random_brain
 
 from tol_controller.body import load_body, parse_body, robots_dir
 from tol_controller.brain import Brain
@@ -21,11 +22,6 @@ ROBOTS = ("spider", "snake", "gecko")
 BODIES = {name: load_body(robots_dir() / f"{name}.json") for name in ROBOTS}
 SPIDER, SNAKE = BODIES["spider"], BODIES["snake"]
 TARGET = (1.0, 0.0)
-
-
-def random_brain(body, seed: int) -> Brain:
-    rng = np.random.default_rng(seed)
-    return Brain.from_weights(body, rng.uniform(-1.0, 1.0, Brain.size_for(body)))
 
 
 @pytest.fixture
