@@ -102,11 +102,11 @@ class CpgNetwork:
         """Validate the weights, build M and P, and start at x = y = sqrt(2)/2."""
         require_choice("integrator", integrator, INTEGRATORS)
         dt = require_number("dt", dt, 0, strict=True)
-        self._matrix = system_matrix(internal, pairs, coupling)
-        self._n = self._matrix.shape[0] // 2
+        matrix = system_matrix(internal, pairs, coupling)
+        self._n = matrix.shape[0] // 2
         self._dt = dt
         self._integrator = integrator
-        self._propagator = _propagator(self._matrix, dt, integrator)
+        self._propagator = _propagator(matrix, dt, integrator)
         self._state = np.empty(2 * self._n)
         self._scratch = np.empty(2 * self._n)
         self.reset()
@@ -125,16 +125,6 @@ class CpgNetwork:
     def integrator(self) -> str:
         """Name of the integrator the propagator was built with."""
         return self._integrator
-
-    @property
-    def matrix(self) -> np.ndarray:
-        """Copy of the system matrix M."""
-        return self._matrix.copy()
-
-    @property
-    def propagator(self) -> np.ndarray:
-        """Copy of the one-step propagator P."""
-        return self._propagator.copy()
 
     @property
     def state(self) -> np.ndarray:
