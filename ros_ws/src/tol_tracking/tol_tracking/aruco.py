@@ -210,6 +210,28 @@ def dictionary_size(name: str) -> int:
     return int(cv2.aruco.getPredefinedDictionary(DICTIONARIES[name]).bytesList.shape[0])
 
 
+@dataclass(frozen=True)
+class MarkerSettings:
+    """The markers a MarkerTracker looks for, with its defaults (aruco_pose_node's parameters
+    of these names; the tracker checks them)."""
+
+    dictionary: str = "DICT_4X4_50"
+    core_id: int = 1
+    core_size: float = 0.065             # m, the side of the black square
+    reference_id: int = 0
+    reference_size: float = 0.15
+    core_height: float = CORE_HEIGHT_M
+    reference_hold: float = 0.0          # s
+
+    def tracker(self, camera: Camera) -> MarkerTracker:
+        return MarkerTracker(camera, self.dictionary, self.core_id, self.core_size,
+                             self.reference_id, self.reference_size, self.core_height,
+                             self.reference_hold)
+
+
+_MARKERS = MarkerSettings()
+
+
 class MarkerTracker:
     """Finds the core and reference markers in a frame and returns the core's pose.
 
@@ -224,10 +246,12 @@ class MarkerTracker:
     the reference in every frame.
     """
 
-    def __init__(self, camera: Camera, dictionary: str = "DICT_4X4_50", core_id: int = 1,
-                 core_size_m: float = 0.065, reference_id: int = 0,
-                 reference_size_m: float = 0.15, core_height_m: float = CORE_HEIGHT_M,
-                 reference_hold_s: float = 0.0) -> None:
+    def __init__(self, camera: Camera, dictionary: str = _MARKERS.dictionary,
+                 core_id: int = _MARKERS.core_id, core_size_m: float = _MARKERS.core_size,
+                 reference_id: int = _MARKERS.reference_id,
+                 reference_size_m: float = _MARKERS.reference_size,
+                 core_height_m: float = _MARKERS.core_height,
+                 reference_hold_s: float = _MARKERS.reference_hold) -> None:
         if not (isinstance(dictionary, str) and dictionary in DICTIONARIES):
             raise fail("dictionary", "an OpenCV ArUco dictionary such as DICT_4X4_50 "
                        "(cv2.aruco.DICT_*)", dictionary)

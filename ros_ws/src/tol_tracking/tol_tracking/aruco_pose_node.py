@@ -39,8 +39,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
 
 from tol_controller.node_main import declare_settings, run_node
-from tol_controller.parameters import ANY_TYPE
-from tol_tracking.aruco import CorePose, MarkerTracker, load_camera
+from tol_controller.parameters import ANY_TYPE, group
+from tol_tracking.aruco import CorePose, MarkerSettings, load_camera
 from tol_tracking.images import EncodingError, grey_image
 
 WARN_PERIOD = 5.0   # s between two warnings of the same kind
@@ -52,21 +52,15 @@ class EndOfFrames(Exception):
 
 @dataclass(frozen=True)
 class ArucoNodeSettings:
-    """aruco_pose_node's parameters (see the module docstring); the markers' are checked by
-    MarkerTracker."""
+    """aruco_pose_node's parameters (see the module docstring); the markers' (MarkerSettings)
+    are checked by the MarkerTracker they make."""
 
     camera_info: str = ""
     device: Any = field(default="", metadata=ANY_TYPE)    # a camera index or a path
     frame_id: str = "odom"
     rate: float = 30.0
     image_qos: str = "reliable"
-    dictionary: str = "DICT_4X4_50"
-    core_id: int = 1
-    core_size: float = 0.065
-    reference_id: int = 0
-    reference_size: float = 0.15
-    core_height: float = 0.045
-    reference_hold: float = 0.0
+    markers: MarkerSettings = field(default_factory=MarkerSettings, metadata=group())
 
     def __post_init__(self) -> None:
         if not self.camera_info:
@@ -84,11 +78,7 @@ class ArucoPoseNode(Node):
         super().__init__("aruco_pose_node")
         s = declare_settings(self, ArucoNodeSettings)
         camera_info, device, frame_id, rate = s.camera_info, s.device, s.frame_id, s.rate
-        self.tracker = MarkerTracker(
-            load_camera(camera_info), dictionary=s.dictionary, core_id=s.core_id,
-            core_size_m=s.core_size, reference_id=s.reference_id,
-            reference_size_m=s.reference_size, core_height_m=s.core_height,
-            reference_hold_s=s.reference_hold)
+        self.tracker = s.markers.tracker(load_camera(camera_info))
         self.frame_id = frame_id
         self.period = 1.0 / rate if rate > 0 else 0.0
         self._last_frame = -1e18             # monotonic time of the last frame processed
