@@ -4,14 +4,13 @@ running it alone with `experiment` gives, and the analysis must be written."""
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 from pathlib import Path
 
 import pytest
 from rosproc import ROS2, ros_env
-from test_experiment import TINY, command, essence
+from test_experiment import TINY, command, essence, summary_of
 
 pytestmark = pytest.mark.ros
 MODES = ("evolution_only", "evolution_learning")
@@ -35,7 +34,7 @@ def test_campaign_killed_and_run_again_ends_with_every_run_as_if_run_alone(ros_d
     done = campaign(ros_domain, out)
     assert done.returncode == 0, done.stderr[-3000:]
     lines = done.stdout.strip().splitlines()
-    summary = json.loads(lines[-1])
+    summary = summary_of(done.stdout)
     assert [r["name"] for r in summary["runs"]] == [f"{m}-seed1" for m in MODES]
     assert any(r["trials_replayed"] > 0 for r in summary["runs"])
     assert any(line.startswith("campaign: trials ") and "runs done 2/2" in line
@@ -43,7 +42,7 @@ def test_campaign_killed_and_run_again_ends_with_every_run_as_if_run_alone(ros_d
     assert Path(summary["report"]).is_file() and (out / "analysis" / "report.md").is_file()
     assert sorted(p.name for p in out.iterdir()) == [
         "analysis", "campaign.json", "evolution_learning-seed1", "evolution_only-seed1",
-        "workers"]
+        "summary.json", "workers"]
     for mode in MODES:
         alone = tmp_path / f"alone-{mode}"
         proc = subprocess.run([str(ROS2), "run", "tol_evolution", "experiment", "--preset",

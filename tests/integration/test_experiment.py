@@ -45,10 +45,17 @@ def experiment(domain: int, out: Path, mode: str, *extra: str,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
+def summary_of(stdout: str) -> dict:
+    """The summary a command wrote, from the file its last line names (summary: PATH)."""
+    last = stdout.strip().splitlines()[-1]
+    assert last.startswith("summary: "), stdout[-2000:]
+    return json.loads(Path(last.removeprefix("summary: ")).read_text())
+
+
 def finish(proc: subprocess.Popen, timeout: float = 300) -> dict:
     out, err = proc.communicate(timeout=timeout)
     assert proc.returncode == 0, err[-3000:]
-    return json.loads(out.strip().splitlines()[-1])
+    return summary_of(out)
 
 
 def essence(run_dir: Path) -> dict:

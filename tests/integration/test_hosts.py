@@ -77,7 +77,8 @@ def test_pools_on_two_hosts_are_found_and_a_host_that_drops_out_loses_no_trial(r
         camp.wait(timeout=300)
         text = log.read_text()
         assert camp.returncode == 0, text[-3000:]
-    summary = json.loads(text.strip().splitlines()[-1])
+    assert f"summary: {out / 'summary.json'}" in text.splitlines()
+    summary = json.loads((out / "summary.json").read_text())
     assert [r["name"] for r in summary["runs"]] == ["evolution_learning-seed1"]
     run_dir = out / "evolution_learning-seed1"
     assert essence(run_dir) == essence(reference)

@@ -97,8 +97,8 @@ def test_status_codes_and_event_kinds_are_the_messages_constants():
 # callables), results (what assessing robots produces: trial keys, scores, robot results), bag
 # (the records and the MCAP format), run (the run, its configs, assessment and scheduler), ros
 # (the ROS backend and node), cli (the executables). tol_analysis reads bags and uses the run's
-# configs, fitness and replay: it sits on run, beside ros and cli, and nothing in tol_evolution
-# imports it.
+# configs, fitness and replay: it sits on run, beside ros and cli (its command, analyze, on top
+# of cli), and nothing in tol_evolution imports it.
 LAYERS: dict[str, tuple[str, ...]] = {
     "tol_controller": (),
     "tol_sim": ("tol_controller",),
@@ -112,6 +112,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "tol_evolution.ros": ("tol_evolution.run",),
     "tol_evolution.cli": ("tol_evolution.ros",),
     "tol_analysis": ("tol_evolution.run",),
+    # The analysis's command: the library below it and the commands' manners (cli/terminal.py).
+    "tol_analysis.analyze": ("tol_analysis", "tol_evolution.cli"),
 }
 # Import cycles that another change is removing right now; each must go with it.
 KNOWN_CYCLES: tuple[frozenset[str], ...] = (
@@ -284,6 +286,7 @@ def test_every_layer_lies_above_the_ones_it_names_and_none_above_itself():
     assert "tol_analysis" not in below("tol_evolution.cli")
     assert "tol_evolution.genome" not in below("tol_evolution.optim")
     assert not below("tol_analysis") & {"tol_evolution.ros", "tol_evolution.cli"}
+    assert "tol_analysis.analyze" not in below("tol_evolution.cli")
 
 
 def test_no_module_of_the_project_imports_itself_through_others():

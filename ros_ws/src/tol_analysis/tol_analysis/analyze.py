@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from tol_analysis.runs import AnalysisError, group_by_mode, load_runs
+from tol_evolution.cli.terminal import command
 
 
 def analyze(paths: list[str], out: Path | None = None, render_robots: bool = True,
@@ -44,6 +45,7 @@ def analyze(paths: list[str], out: Path | None = None, render_robots: bool = Tru
     return write_report(groups, figures, stats, out)
 
 
+@command
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="analyze", description=__doc__.split("\n")[0])
     ap.add_argument("paths", nargs="+", help="run directories, bags, or folders holding runs")

@@ -9,15 +9,15 @@
 Every run (``OUT/<method>-seed<k>``, seeds 1..N) runs at once over the shared workers, so none
 sits idle while one run is short of work (tol_evolution.run.campaign). One progress line for
 the whole campaign every 10 s; at the end one line per run, the analysis (tol_analysis's
-`analyze` on OUT, into OUT/analysis) and, as the last stdout line, a JSON summary. Given the
-same --out again, the campaign resumes every run where it stopped (kill -9 included); a
-finished one replays from its bag in seconds.
+`analyze` on OUT, into OUT/analysis) and where its report is; the campaign's summary (every
+run's, and the report's path) goes to OUT/summary.json as JSON, and the last line says so:
+``summary: OUT/summary.json``. Given the same --out again, the campaign resumes every run
+where it stopped (kill -9 included); a finished one replays from its bag in seconds.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -31,11 +31,13 @@ from tol_evolution.cli.experiment import (
     add_pool_options,
     command_errors,
     pool_spec,
+    run_line,
     split_ros_args,
 )
+from tol_evolution.cli.terminal import command, write_summary
 from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import MODES, ConfigError, load_config
-from tol_evolution.run.evolution import RunError
+from tol_evolution.run.evolution import SUMMARY_FILE, RunError
 
 # Seeds per method one campaign runs (all of them at once, each with its bag open).
 MAX_REPETITIONS = 100
@@ -74,6 +76,7 @@ def analyse(out: Path, no_robots: bool) -> str:
     return proc.stdout.strip().splitlines()[-1]
 
 
+@command
 def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
     ap = parser(prog)
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
@@ -114,15 +117,13 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
 
             summary = campaign_over_ros(campaign, spec, ros_args)
         for r in summary["runs"]:
-            print(f"  {r['name']:32} best fitness {r['best_fitness']:.4f}, "
-                  f"{r['robots_built']} robots, {r['trials']} trials "
-                  f"({r['trials_replayed']} replayed)", flush=True)
+            print(f"  {r['name']:32} {run_line(r)}", flush=True)
         if not args.no_analysis:
             summary["report"] = analyse(out, args.no_robots)
             print(f"report: {summary['report']}", flush=True)
         print(f"{prog}: runs{'' if args.no_analysis else ' and analysis'} took "
               f"{(time.monotonic() - started) / 60:.1f} min", flush=True)
-    print(json.dumps(summary))
+    print(write_summary(out / SUMMARY_FILE, summary))
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ from tol_controller.checks import require_number
 from tol_controller.messages import stamp_seconds
 from tol_controller.steering import heading_error, yaw_from_quaternion
 from tol_evolution.cli.executables import executable
+from tol_evolution.cli.terminal import command
 from tol_evolution.run.fitness import score_path, target_point
 from tol_sim.outcome import MAX_DURATION, SAMPLE_PERIOD
 from tol_sim.trial import TrialRunner
@@ -213,6 +214,7 @@ def checked(args: argparse.Namespace) -> tuple[str, str, Body, Brain]:
     return body_file, brain_file, body, brain
 
 
+@command
 def main(argv: list[str] | None = None) -> None:
     args = parser().parse_args(argv)
     try:

@@ -3,17 +3,19 @@
     ros2 run tol_evolution evaluate spider                         # 3 targets, 50 s each
     ros2 run tol_evolution evaluate spider.json spider.brain.json --target-direction 120
     ros2 run tol_evolution evaluate snake --target-direction 0 120 240 --duration 20
+    ros2 run tol_evolution evaluate lizard | jq .fitness            # machine output
 
 One direction prints that trial: ``{"path": [{"t", "x", "y", "heading"}, ...], "path_length",
 "beta", "alpha", "theta", "fitness", ...}``. Several (default: the paper's 0, 120 and 240
 degrees) print ``{"trials": [...], "fitness": mean}``, the robot's fitness in the paper.
-BRAIN defaults to the brain paired with BODY (spider.json -> spider.brain.json).
+BRAIN defaults to the brain paired with BODY (spider.json -> spider.brain.json). The JSON is
+one line in a pipe; on a terminal one key per line and one path sample per line (``--indent N``
+for the usual indented form).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from typing import Any
@@ -22,6 +24,7 @@ from tol_controller.body import BodyError, brain_file_for, load_body, resolve_ro
 from tol_controller.brain import BrainError, load_brain
 from tol_controller.checks import require_number
 from tol_controller.controller import ControllerSettings
+from tol_evolution.cli.terminal import command, print_json
 from tol_evolution.run.fitness import (
     TARGET_DIRECTIONS_DEG,
     TARGET_DISTANCE,
@@ -81,6 +84,7 @@ def evaluate(body_file: str, brain_file: str | None, directions: list[float],
             "trials": trials}
 
 
+@command
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="evaluate", description=__doc__.split("\n")[0])
     ap.add_argument("body", help="robot description file (JSON/YAML) or example name")
@@ -99,7 +103,9 @@ def main(argv: list[str] | None = None) -> None:
                     f"(default {PhysicsSettings.start_heading:g}: the authors', facing +y)")
     ap.add_argument("--control-rate", type=float, default=ControllerSettings.control_rate)
     ap.add_argument("--integrator", default=ControllerSettings.integrator)
-    ap.add_argument("--indent", type=int, default=None, help="pretty-print the JSON")
+    ap.add_argument("--indent", type=int, default=None,
+                    help="indent the JSON (default: one line in a pipe, one key and one path "
+                         "sample per line on a terminal)")
     args = ap.parse_args(argv)
     directions = list(TARGET_DIRECTIONS_DEG) if args.all_targets else args.target_direction
     try:
@@ -112,8 +118,7 @@ def main(argv: list[str] | None = None) -> None:
     except (BodyError, BrainError, FileNotFoundError, ValueError) as exc:
         print(f"evaluate: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
-    json.dump(result, sys.stdout, indent=args.indent)
-    sys.stdout.write("\n")
+    print_json(result, args.indent)
     failed = [t for t in result.get("trials", [result]) if t["status"] != STATUS_OK]
     if failed:     # the JSON says what happened; the exit code says that it did
         for t in failed:

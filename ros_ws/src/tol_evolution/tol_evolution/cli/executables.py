@@ -13,6 +13,8 @@ import sys
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
+from tol_evolution.cli.terminal import command
+
 
 def executable(pkg: str, exe: str) -> str:
     """The path of ``exe`` of package ``pkg`` through the ament index; SystemExit naming the
@@ -27,6 +29,7 @@ def executable(pkg: str, exe: str) -> str:
     return path
 
 
+@command
 def analyze() -> None:
     """`ros2 run tol_evolution analyze ...` = `ros2 run tol_analysis analyze ...`."""
     exe = executable("tol_analysis", "analyze")

@@ -9,18 +9,23 @@
 The run (tol_evolution.run.evolution.EvolutionRun) sends batches of trials to ``sim_node``
 workers through their ``run_trials`` service (tol_evolution.ros), keeping every worker busy,
 and records to ``OUT/bag`` (MCAP). The config and mode are checked before any worker starts;
-arguments this command does not know go to rclpy (``--ros-args ...``). Prints the run's
-summary as one JSON line; exit 2 with the reason on a bad config, mode or run directory.
+arguments this command does not know go to rclpy (``--ros-args ...``). At the end it prints one
+line on the run (best fitness, robots, trials) and writes the run's summary as JSON to
+``OUT/summary.json`` (mode, seed, generations, robots built, evaluations, trials, the best
+robot, the final population, the bag, wall time); its last line is ``summary: OUT/summary.json``.
+Exit 2 with the reason on a bad config, mode or run directory.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
 
+from tol_evolution.cli.terminal import command, write_summary
 from tol_evolution.run.config import (
     PRESETS,
     ConfigError,
@@ -28,7 +33,7 @@ from tol_evolution.run.config import (
     load_config,
     validate_mode,
 )
-from tol_evolution.run.evolution import EvolutionRun, RunError
+from tol_evolution.run.evolution import SUMMARY_FILE, EvolutionRun, RunError
 from tol_evolution.run.pool import PoolSpec
 
 
@@ -87,6 +92,13 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     return argv, []
 
 
+def run_line(summary: dict[str, Any]) -> str:
+    """A run's summary for the person reading the terminal: best fitness, robots, trials."""
+    return (f"best fitness {summary['best_fitness']:.4f} (robot {summary['best_id']}), "
+            f"{summary['robots_built']} robots, {summary['trials']} trials "
+            f"({summary['trials_replayed']} replayed)")
+
+
 @contextmanager
 def command_errors(prog: str) -> Iterator[None]:
     """What a command says when a run cannot go on: ``prog: reason`` on stderr and exit code 2
@@ -100,6 +112,7 @@ def command_errors(prog: str) -> Iterator[None]:
         raise SystemExit(130) from None
 
 
+@command
 def main(argv: list[str] | None = None) -> None:
     ap = parser()
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
@@ -119,7 +132,9 @@ def main(argv: list[str] | None = None) -> None:
 
             summary = run_over_ros(cfg, args.mode, args.seed, spec, args.out, args.resume,
                                    ros_args)
-    print(json.dumps(summary))
+    print(f"experiment: {args.mode} seed {args.seed}: {run_line(summary)}, "
+          f"{summary['wall_time'] / 60:.1f} min")
+    print(write_summary(Path(args.out) / SUMMARY_FILE, summary))
 
 
 if __name__ == "__main__":

@@ -13,8 +13,10 @@ interrupted main job continues where it stopped.
 from __future__ import annotations
 
 from tol_evolution.cli import campaign
+from tol_evolution.cli.terminal import command
 
 
+@command
 def main(argv: list[str] | None = None) -> None:
     campaign.main(argv, prog="main_job")
 

@@ -19,6 +19,7 @@ import sys
 
 from tol_evolution.bag.reader import read_run
 from tol_evolution.bag.recorder import BagError
+from tol_evolution.cli.terminal import command
 from tol_evolution.run.config import ConfigError
 from tol_evolution.run.replay import BRAINS, ReplayError, pick, replay
 
@@ -34,6 +35,7 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+@command
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n")[0])
     ap.add_argument("run", metavar="RUN_DIR", help="a run directory (or its bag directory)")

@@ -12,9 +12,10 @@ run's batch. Each run writes its own run directory (``OUT/<mode>-seed<k>``), exa
 ``experiment`` would -- a run's results do not depend on which worker ran which batch (see
 run/scheduler.py), so each run's bag holds what running it alone gives.
 
-The campaign directory holds ``campaign.json`` (methods, repetitions, the resolved config) and
-the run directories; running the same campaign into it again resumes every run (a finished one
-replays from its bag in seconds), so a campaign killed at any moment continues where it stopped.
+The campaign directory holds ``campaign.json`` (methods, repetitions, the resolved config),
+the run directories and, once a command has run it to its end, ``summary.json``; running the
+same campaign into it again resumes every run (a finished one replays from its bag in
+seconds), so a campaign killed at any moment continues where it stopped.
 Threads, not processes: the work is in the workers; the runs' own work (decoding genomes,
 scoring, recording) is small next to the trials (measured: ``scripts/bench --scheduler``).
 """
@@ -37,7 +38,7 @@ from tol_evolution.run.config import (
     same_run_file,
     validate_mode,
 )
-from tol_evolution.run.evolution import EvolutionRun, RunError
+from tol_evolution.run.evolution import SUMMARY_FILE, EvolutionRun, RunError
 from tol_evolution.run.scheduler import Finished, TrialBackend
 
 CAMPAIGN_FILE = "campaign.json"
@@ -201,7 +202,8 @@ class Campaign:
                 raise RunError(f"{self.out} holds another campaign (methods, repetitions or "
                                f"config differ; see {path}): choose another --out")
         elif self.out.is_dir() and any(self.out.iterdir()):
-            names = {run_name(r.mode, r.seed) for r in self.runs} | {"workers", "analysis"}
+            names = {run_name(r.mode, r.seed) for r in self.runs} | {
+                "workers", "analysis", SUMMARY_FILE}
             others = sorted(p.name for p in self.out.iterdir() if p.name not in names)
             if others:
                 raise RunError(f"{self.out} holds other files ({', '.join(others[:3])}), not "

@@ -54,9 +54,12 @@ from tol_evolution.run.scheduler import Progress, Scheduler, TrialBackend, Trial
 
 _RNG_LEARN = 1
 RUN_FILE = "run.json"
-# What a run directory holds: the run file, its lock, the bag and the spawned workers' logs.
+# What a run directory holds: the run file, its lock, the bag, the spawned workers' logs and
+# the summary a command writes at the end (a run's, or in a campaign's directory the
+# campaign's).
 LOCK_FILE = "run.lock"
-RUN_ENTRIES = frozenset({RUN_FILE, LOCK_FILE, "bag", "workers"})
+SUMMARY_FILE = "summary.json"
+RUN_ENTRIES = frozenset({RUN_FILE, LOCK_FILE, SUMMARY_FILE, "bag", "workers"})
 
 
 class RunError(RuntimeError):
