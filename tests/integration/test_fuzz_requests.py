@@ -50,6 +50,7 @@ GOOD_TARGET = (3.0, 4.0)
 INT32 = (-(2**31), 2**31 - 1)
 UINT32_MAX = 2**32 - 1
 NAN, INF = math.nan, math.inf
+LIMIT = RunTrials.Response.REFUSED_LIMIT   # beyond a worker's limits: another may serve it
 
 
 @dataclass
@@ -91,10 +92,17 @@ def issue_cases(good) -> list[Case]:
         edit(req.request)
         cases.append(Case(label, req, True, words, refusal))
 
-    limit = RunTrials.Response.REFUSED_LIMIT
+    _body_cases(bad)
+    _brain_cases(bad)
+    _request_cases(bad)
+    return cases
+
+
+def _body_cases(bad) -> None:
+    """Durations, then the body: its size, its module types, faces, parents, rotations."""
     for d in (1e307, 7.5e305, 1e9, 3600.001):
         bad(f"duration {d!r}", lambda r, d=d: setattr(r, "duration", d),
-            ("more than max_duration (3600 s)",), limit)
+            ("more than max_duration (3600 s)",), LIMIT)
     for d in (NAN, INF, -INF, -1.0, 0.0, -0.0, -5e-324):
         bad(f"duration {d!r}", lambda r, d=d: setattr(r, "duration", d),
             ("duration: must be a finite number > 0",))
@@ -146,7 +154,10 @@ def issue_cases(good) -> list[Case]:
     for rot in (90, 180, -1, INT32[1]):
         bad(f"core rotation {rot}", lambda r, rot=rot: setattr(r.body.modules[0], "rotation",
                                                                rot), ("core cannot be rotated",))
-    # Brains.
+
+
+def _brain_cases(bad) -> None:
+    """Brains: weight counts, weights that are not finite, pairs, joints."""
     for n in (0, 3, 5, 10000):
         bad(f"{n} internal weights", lambda r, n=n: setattr(r.brains[0], "internal", [0.1] * n),
             ("brains[0]",))
@@ -170,16 +181,20 @@ def issue_cases(good) -> list[Case]:
     bad("joints renamed", lambda r: r.brains[0].joints.__setitem__(0, "joint_wheel"),
         ("joint_wheel",))
     bad("no joints", lambda r: setattr(r.brains[0], "joints", []), ("brains[0]",))
+
+
+def _request_cases(bad) -> None:
+    """The request: counts beyond the limits, none at all, targets not finite, huge values."""
     bad("1001 brains", lambda r: setattr(r, "brains", list(r.brains) * 1001),
-        ("more than max_brains (1000)",), limit)
+        ("more than max_brains (1000)",), LIMIT)
     bad("101 targets", lambda r: setattr(r, "targets", list(r.targets) * 101),
-        ("more than max_targets (100)",), limit)
+        ("more than max_targets (100)",), LIMIT)
     bad("no brains", lambda r: setattr(r, "brains", []), ("no brains",))
     bad("no targets", lambda r: setattr(r, "targets", []), ("no targets",))
     bad("100 x 100 x 10 s", lambda r: (setattr(r, "brains", list(r.brains) * 100),
                                        setattr(r, "targets", list(r.targets) * 100),
                                        setattr(r, "duration", 10.0)),
-        ("max_request_seconds",), limit)
+        ("max_request_seconds",), LIMIT)
     for x, y in ((NAN, 0.0), (0.0, INF), (-INF, -INF), (NAN, NAN)):
         bad(f"target ({x}, {y})", lambda r, x=x, y=y: setattr(r, "targets", [Point(x=x, y=y)]),
             ("targets[0]: must be finite",))
@@ -200,7 +215,6 @@ def issue_cases(good) -> list[Case]:
     bad("huge body name, wrong brain", lambda r: (
         setattr(r.body, "name", "n" * HUGE),
         r.brains[0].joints.__setitem__(0, "joint_wheel")), ("brains[0]",))
-    return cases
 
 
 def valid_extremes(good) -> list[Case]:

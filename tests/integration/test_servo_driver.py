@@ -145,6 +145,160 @@ def recorded_poses(duration: float = 5.0):
     return [(float(x), float(y), float(h)) for _, x, y, h in trial.path]
 
 
+class Rig:
+    """The client's side of the end-to-end test: what the controller commands, what the driver
+    reports, and the pose stream the controller walks on (a fast trial's path, played back)."""
+
+    def __init__(self, c, driver, ctl, bus_log: Path, poses) -> None:
+        self.c, self.driver, self.ctl, self.bus_log = c, driver, ctl, bus_log
+        self.poses = poses
+        self.commands: list[tuple[float, list[str], list[float]]] = []
+        self.states: list[JointState] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        c.node.create_subscription(
+            JointState, "joint_commands",
+            lambda m: self.commands.append((time.time(), list(m.name), list(m.position))),
+            RELIABLE)
+        c.node.create_subscription(JointState, "joint_states", self.states.append, RELIABLE)
+        c.node.create_subscription(DiagnosticArray, "diagnostics", self.diagnostics.append,
+                                   RELIABLE)
+        self.pose_pub = c.node.create_publisher(PoseStamped, "pose", RELIABLE)
+        self.k, self.last_pose = 0, 0.0
+
+    def stream(self, seconds: float) -> None:
+        """Play the trial's path as PoseStamped at 10 Hz, stamped now."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            x, y, h = self.poses[self.k % len(self.poses)]
+            self.k += 1
+            msg = PoseStamped()
+            msg.header.stamp = self.c.node.get_clock().now().to_msg()
+            msg.header.frame_id = "world"
+            msg.pose.position.x, msg.pose.position.y = x, y
+            msg.pose.orientation.z, msg.pose.orientation.w = math.sin(h / 2), math.cos(h / 2)
+            self.pose_pub.publish(msg)
+            self.last_pose = time.time()
+            self.c.spin_for(0.1)
+
+    def walking(self) -> bool:
+        return any(any(abs(q) > 0.05 for q in p) for _, _, p in self.commands[-3:])
+
+    def walk_until_walking(self, step: float, timeout: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not self.walking():
+            assert time.monotonic() < deadline, f"no walking ({self.ctl.output()[-500:]})"
+            self.stream(step)
+
+
+def check_walking(rig: Rig) -> None:
+    """1. Walking: every command reaches the registers through the calibration."""
+    rig.walk_until_walking(0.5)
+    start = time.time()
+    rig.stream(4.0)
+    rig.c.spin_for(0.3)
+    regs = Registers(rig.bus_log).read()
+    assert regs.prescale == 121
+    walk = [cmd for cmd in rig.commands if cmd[0] >= start]
+    assert len(walk) >= 25, len(walk)
+    assert all(n == list(JOINTS) for _, n, _ in walk)
+    missed = []
+    for (t, names, positions), nxt in itertools.pairwise(walk):
+        window = [s for ts, s in regs.states if t - 0.05 <= ts <= nxt[0] + 0.1]
+        if not any(matches(s, names, positions) for s in window):
+            missed.append((round(t - start, 3), positions))
+    # Each command is held for 125 ms, six servo updates; a driver starved that long on a
+    # loaded machine may skip one, never more.
+    assert len(missed) <= max(1, len(walk) // 20), missed
+    # ... and nothing but commanded pulses is written.
+    for w in regs.writes:
+        if w["t"] < start or w["register"] not in [0x06 + 4 * ch for ch in NEUTRAL]:
+            continue
+        ch = (w["register"] - 0x06) // 4
+        name = next(n for n, c_ in CHANNEL.items() if c_ == ch)
+        k = list(JOINTS).index(name)
+        off = w["data"][2] | (w["data"][3] & 0x0F) << 8
+        recent = [p for t, _, p in rig.commands if w["t"] - 0.4 <= t <= w["t"] + 0.05]
+        assert recent, f"a write with no command before it at {w['t'] - start:.3f} s"
+        assert any(abs(off - expected_count(name, p[k])) <= 1 for p in recent), \
+            (name, off, [expected_count(name, p[k]) for p in recent])
+    clamped = [p for _, _, p in walk if not -0.5 <= p[0] <= 0.6]
+    assert clamped, "the test should exercise the limits"
+    # joint_states carries what was sent: the clamped commands.
+    sent = [list(m.position) for m in rig.states]
+    assert sent and all(-0.5 - 1e-9 <= p[0] <= 0.6 + 1e-9 for p in sent)
+    assert all(list(m.name) == list(JOINTS) for m in rig.states)
+
+
+def check_poses_stop(rig: Rig) -> None:
+    """2. Poses stop: the controller holds neutral after its input_timeout (0.5 s, checked at
+    its 8 Hz ticks), and the driver sends it."""
+    last_pose = rig.last_pose
+    rig.c.spin_for(1.5)
+    regs = Registers(rig.bus_log).read()
+    t_neutral = regs.first_time(is_neutral, last_pose)
+    assert t_neutral is not None, "no neutral pulses after the poses stopped"
+    assert t_neutral - last_pose <= 0.5 + 0.125 + 0.1, t_neutral - last_pose
+    assert all(q == 0.0 for q in rig.commands[-1][2])
+
+
+def check_controller_dies(rig: Rig) -> None:
+    """3. The controller dies mid-stride: the driver's own watchdog sends neutral within
+    command_timeout, then relaxes every servo relax_timeout later."""
+    rig.stream(1.0)
+    while not rig.walking():
+        rig.stream(0.3)
+    rig.ctl.stop()
+    rig.c.spin_for(2.0)
+    last_command, names, positions = rig.commands[-1]
+    regs = Registers(rig.bus_log).read()
+    held = regs.at(last_command + 0.35)       # the last command, held until timeout
+    assert matches(held, names, positions) and not is_neutral(held), (held, positions)
+    t_neutral = regs.first_time(is_neutral, last_command + 0.35)
+    assert t_neutral is not None, f"no neutral after the commands stopped " \
+                                  f"({rig.driver.output()[-500:]})"
+    assert 0.45 <= t_neutral - last_command <= 0.6, t_neutral - last_command
+    t_off = regs.first_time(all_off, t_neutral)
+    assert t_off is not None and 0.8 <= t_off - t_neutral <= 1.3, t_off
+    assert any(s.values and {v.key: v.value for v in s.values}["timeouts"] != "0"
+               for d in rig.diagnostics[-3:] for s in d.status)
+
+
+def check_stop_and_start(rig: Rig) -> None:
+    """4. ~/stop relaxes every channel and keeps them relaxed whatever arrives; ~/start
+    resumes."""
+    c, bus_log = rig.c, rig.bus_log
+    cmd_pub = c.node.create_publisher(JointState, "joint_commands", RELIABLE)
+
+    def command(seconds: float, q: float = 0.3) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            cmd_pub.publish(JointState(name=list(JOINTS), position=[q] * 4))
+            c.spin_for(0.05)
+
+    command(1.0)
+    assert matches(Registers(bus_log).read().at(time.time()), list(JOINTS), [0.3] * 4)
+    stop = c.node.create_client(Trigger, "servo_driver_node/stop")
+    start_srv = c.node.create_client(Trigger, "servo_driver_node/start")
+    before = time.time()
+    reply = c.call(stop, Trigger.Request())
+    assert reply.success, reply.message
+    command(0.7)
+    regs = Registers(bus_log).read()
+    assert all_off(regs.at(time.time()))
+    after_stop = [w for w in regs.writes if w["t"] >= before]
+    assert [w["register"] for w in after_stop] == [0xFD] and after_stop[0]["data"] == [0x10]
+    assert c.call(start_srv, Trigger.Request()).success
+    command(0.7, 0.1)
+    assert matches(Registers(bus_log).read().at(time.time()), list(JOINTS), [0.1] * 4)
+    n = len(rig.diagnostics)
+    while len(rig.diagnostics) == n:          # commands go on: the driver stays active
+        command(0.1, 0.1)
+    diag = {v.key: v.value for v in rig.diagnostics[-1].status[0].values}
+    assert diag["backend"] == "pca9685" and diag["state"] == "active"
+    assert int(diag["clamps"]) > 0 and int(diag["timeouts"]) >= 1
+    assert diag["rate_hz"] == "50"
+
+
 def test_driver_follows_the_controller_through_the_calibration_and_its_watchdogs(
         ros_domain, tmp_path):
     poses = recorded_poses()
@@ -157,146 +311,16 @@ def test_driver_follows_the_controller_through_the_calibration_and_its_watchdogs
         ctl = NodeProcess(ros_domain, "tol_controller", "controller_node", "--ros-args",
                           "-p", "robot:=spider", "-p", "pose_source:=pose")
         try:
-            commands: list[tuple[float, list[str], list[float]]] = []
-            states: list[JointState] = []
-            diagnostics: list[DiagnosticArray] = []
-            c.node.create_subscription(
-                JointState, "joint_commands",
-                lambda m: commands.append((time.time(), list(m.name), list(m.position))),
-                RELIABLE)
-            c.node.create_subscription(JointState, "joint_states", states.append, RELIABLE)
-            c.node.create_subscription(DiagnosticArray, "diagnostics", diagnostics.append,
-                                       RELIABLE)
-            pose_pub = c.node.create_publisher(PoseStamped, "pose", RELIABLE)
-            feed = {"k": 0, "last": 0.0}
-
-            def stream(seconds: float) -> None:
-                """Play the trial's path as PoseStamped at 10 Hz, stamped now."""
-                end = time.monotonic() + seconds
-                while time.monotonic() < end:
-                    x, y, h = poses[feed["k"] % len(poses)]
-                    feed["k"] += 1
-                    msg = PoseStamped()
-                    msg.header.stamp = c.node.get_clock().now().to_msg()
-                    msg.header.frame_id = "world"
-                    msg.pose.position.x, msg.pose.position.y = x, y
-                    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(h / 2), \
-                        math.cos(h / 2)
-                    pose_pub.publish(msg)
-                    feed["last"] = time.time()
-                    c.spin_for(0.1)
-
-            def walking() -> bool:
-                return any(any(abs(q) > 0.05 for q in p) for _, _, p in commands[-3:])
-
-            c.spin_until(lambda: len(commands) >= 3 and bool(diagnostics), 60.0,
+            rig = Rig(c, driver, ctl, bus_log, poses)
+            c.spin_until(lambda: len(rig.commands) >= 3 and bool(rig.diagnostics), 60.0,
                          f"controller commands and driver diagnostics (driver: "
                          f"{driver.output()[-500:]} ctl: {ctl.output()[-500:]})")
-            # 1. Walking: every command reaches the registers through the calibration.
-            deadline = time.monotonic() + 30.0
-            while not walking():
-                assert time.monotonic() < deadline, f"no walking ({ctl.output()[-500:]})"
-                stream(0.5)
-            start = time.time()
-            stream(4.0)
-            c.spin_for(0.3)
-            regs = Registers(bus_log).read()
-            assert regs.prescale == 121
-            walk = [cmd for cmd in commands if cmd[0] >= start]
-            assert len(walk) >= 25, len(walk)
-            assert all(n == list(JOINTS) for _, n, _ in walk)
-            missed = []
-            for (t, names, positions), nxt in itertools.pairwise(walk):
-                window = [s for ts, s in regs.states if t - 0.05 <= ts <= nxt[0] + 0.1]
-                if not any(matches(s, names, positions) for s in window):
-                    missed.append((round(t - start, 3), positions))
-            # Each command is held for 125 ms, six servo updates; a driver starved that long
-            # on a loaded machine may skip one, never more.
-            assert len(missed) <= max(1, len(walk) // 20), missed
-            # ... and nothing but commanded pulses is written.
-            for w in regs.writes:
-                if w["t"] < start or w["register"] not in [0x06 + 4 * ch for ch in NEUTRAL]:
-                    continue
-                ch = (w["register"] - 0x06) // 4
-                name = next(n for n, c_ in CHANNEL.items() if c_ == ch)
-                k = list(JOINTS).index(name)
-                off = w["data"][2] | (w["data"][3] & 0x0F) << 8
-                recent = [p for t, _, p in commands if w["t"] - 0.4 <= t <= w["t"] + 0.05]
-                assert recent, f"a write with no command before it at {w['t'] - start:.3f} s"
-                assert any(abs(off - expected_count(name, p[k])) <= 1 for p in recent), \
-                    (name, off, [expected_count(name, p[k]) for p in recent])
-            clamped = [p for _, _, p in walk if not -0.5 <= p[0] <= 0.6]
-            assert clamped, "the test should exercise the limits"
-            # joint_states carries what was sent: the clamped commands.
-            sent = [list(m.position) for m in states]
-            assert sent and all(-0.5 - 1e-9 <= p[0] <= 0.6 + 1e-9 for p in sent)
-            assert all(list(m.name) == list(JOINTS) for m in states)
-
-            # 2. Poses stop: the controller holds neutral after its input_timeout (0.5 s,
-            # checked at its 8 Hz ticks), and the driver sends it.
-            last_pose = feed["last"]
-            c.spin_for(1.5)
-            regs.read()
-            t_neutral = regs.first_time(is_neutral, last_pose)
-            assert t_neutral is not None, "no neutral pulses after the poses stopped"
-            assert t_neutral - last_pose <= 0.5 + 0.125 + 0.1, t_neutral - last_pose
-            assert all(q == 0.0 for q in commands[-1][2])
-
-            # 3. The controller dies mid-stride: the driver's own watchdog sends neutral
-            # within command_timeout, then relaxes every servo relax_timeout later.
-            stream(1.0)
-            while not walking():
-                stream(0.3)
-            ctl.stop()
-            c.spin_for(2.0)
-            last_command, names, positions = commands[-1]
-            regs.read()
-            held = regs.at(last_command + 0.35)       # the last command, held until timeout
-            assert matches(held, names, positions) and not is_neutral(held), (held, positions)
-            t_neutral = regs.first_time(is_neutral, last_command + 0.35)
-            assert t_neutral is not None, f"no neutral after the commands stopped " \
-                                          f"({driver.output()[-500:]})"
-            assert 0.45 <= t_neutral - last_command <= 0.6, t_neutral - last_command
-            t_off = regs.first_time(all_off, t_neutral)
-            assert t_off is not None and 0.8 <= t_off - t_neutral <= 1.3, t_off
-            assert any(s.values and {v.key: v.value for v in s.values}["timeouts"] != "0"
-                       for d in diagnostics[-3:] for s in d.status)
+            check_walking(rig)
+            check_poses_stop(rig)
+            check_controller_dies(rig)
         finally:
             ctl.stop()
-
-        # 4. ~/stop relaxes every channel and keeps them relaxed whatever arrives; ~/start
-        # resumes.
-        cmd_pub = c.node.create_publisher(JointState, "joint_commands", RELIABLE)
-
-        def command(seconds: float, q: float = 0.3) -> None:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                cmd_pub.publish(JointState(name=list(JOINTS), position=[q] * 4))
-                c.spin_for(0.05)
-
-        command(1.0)
-        assert matches(Registers(bus_log).read().at(time.time()), list(JOINTS), [0.3] * 4)
-        stop = c.node.create_client(Trigger, "servo_driver_node/stop")
-        start_srv = c.node.create_client(Trigger, "servo_driver_node/start")
-        before = time.time()
-        reply = c.call(stop, Trigger.Request())
-        assert reply.success, reply.message
-        command(0.7)
-        regs = Registers(bus_log).read()
-        assert all_off(regs.at(time.time()))
-        after_stop = [w for w in regs.writes if w["t"] >= before]
-        assert [w["register"] for w in after_stop] == [0xFD] and after_stop[0]["data"] == [0x10]
-        assert c.call(start_srv, Trigger.Request()).success
-        command(0.7, 0.1)
-        assert matches(Registers(bus_log).read().at(time.time()), list(JOINTS), [0.1] * 4)
-        n = len(diagnostics)
-        while len(diagnostics) == n:          # commands go on: the driver stays active
-            command(0.1, 0.1)
-        diag = {v.key: v.value for v in diagnostics[-1].status[0].values}
-        assert diag["backend"] == "pca9685" and diag["state"] == "active"
-        assert int(diag["clamps"]) > 0 and int(diag["timeouts"]) >= 1
-        assert diag["rate_hz"] == "50"
-
+        check_stop_and_start(rig)
         # 5. SIGTERM: the servos are relaxed on the way out.
         os.kill(driver.proc.pid, signal.SIGTERM)
         assert driver.proc.wait(timeout=15) == 0, driver.output()[-1000:]

@@ -387,20 +387,9 @@ def _write(tmp_path: Path, name: str, data: bytes) -> Path:
     return path
 
 
-def test_fuzz_body_files(tmp_path):
-    """Robot files: empty, truncated, garbage, deep, huge, mutated examples (JSON and YAML)."""
-    fuzz = Fuzz("body files")
-    n = 0
-
-    def load(label: str, suffix: str, data: bytes, must_fail: bool = True, huge: bool = False,
-             words: tuple[str, ...] = ()):
-        nonlocal n
-        n += 1
-        path = _write(tmp_path, f"case{n}{suffix}", data)
-        # The message names the file, whatever went wrong in it.
-        fuzz.case(f"{label} ({suffix})", lambda: load_body(path), words=(path.name, *words),
-                  must_fail=must_fail, huge=huge, check=body_ok)
-
+def _bad_body_texts(rng: np.random.Generator) -> list[tuple[str, bytes, tuple[str, ...]]]:
+    """(label, file content, words the refusal must name) of robot files that are no body:
+    empty, not text, not a mapping, wrong values, YAML's surprises, 40 of random bytes."""
     texts: list[tuple[str, bytes, tuple[str, ...]]] = [
         ("empty", b"", ()), ("whitespace", b" \n\t\n", ()), ("null", b"null", ()),
         ("list", b"[]", ()), ("number", b"42", ()), ("string", b'"core"', ()),
@@ -425,11 +414,28 @@ def test_fuzz_body_files(tmp_path):
         ("yaml tabs", b"type: core\nchildren:\n\tfront: {type: hinge}\n", ()),
         ("yaml two documents", b"type: core\n---\ntype: core\n", ()),
     ]
-    rng = np.random.default_rng(4242)
     for k in range(40):
         texts.append((f"garbage {k}", rng.integers(0, 256, int(rng.integers(1, 2000)),
                                                    dtype=np.uint8).tobytes(), ()))
-    for label, data, words in texts:
+    return texts
+
+
+def test_fuzz_body_files(tmp_path):
+    """Robot files: empty, truncated, garbage, deep, huge, mutated examples (JSON and YAML)."""
+    fuzz = Fuzz("body files")
+    n = 0
+
+    def load(label: str, suffix: str, data: bytes, must_fail: bool = True, huge: bool = False,
+             words: tuple[str, ...] = ()):
+        nonlocal n
+        n += 1
+        path = _write(tmp_path, f"case{n}{suffix}", data)
+        # The message names the file, whatever went wrong in it.
+        fuzz.case(f"{label} ({suffix})", lambda: load_body(path), words=(path.name, *words),
+                  must_fail=must_fail, huge=huge, check=body_ok)
+
+    rng = np.random.default_rng(4242)
+    for label, data, words in _bad_body_texts(rng):
         for suffix in (".json", ".yaml"):
             if label.startswith("yaml") and suffix == ".json":
                 load(label, suffix, data)          # not JSON at all
