@@ -14,6 +14,10 @@ from tol_hardware.calibration import default_calibration, load_calibration
 DEG = math.pi / 180
 
 
+def no_wait(seconds: float) -> None:
+    """The session's pause while a servo moves: a dry run has nothing to wait for."""
+
+
 class Script:
     """Answers given in order; what was asked and said is kept."""
 
@@ -52,7 +56,7 @@ def test_a_scripted_session_calibrates_every_joint(spider):
     script = Script(*SESSION)
     dry = DryBackend()
     session = CalibrationSession(spider, default_calibration(spider), dry, ask=script.ask,
-                                 say=script.say, pause=lambda s: None)
+                                 say=script.say, pause=no_wait)
     cal = session.run()
     assert not script.answers, "the session asked fewer questions than scripted"
     front, back = cal.joints["joint_front"], cal.joints["joint_back"]
@@ -86,7 +90,7 @@ def test_main_writes_the_file_the_driver_reads(spider, tmp_path):
     out = tmp_path / "spider.calibration.yaml"
     script = Script("", "+", "", "", "", *[""] * 12, "y")
     code = main(["--robot", "spider", "--backend", "dry", "--out", str(out)], ask=script.ask,
-                say=script.say)
+                say=script.say, pause=no_wait)
     assert code == 0, script.text
     assert f"wrote {out}" in script.said[-1]
     cal = load_calibration(out, spider)
@@ -96,7 +100,7 @@ def test_main_writes_the_file_the_driver_reads(spider, tmp_path):
     script = Script(*[""] * 16, "y")
     again = tmp_path / "again.yaml"
     assert main(["--robot", "spider", "--from", str(out), "--out", str(again)],
-                ask=script.ask, say=script.say) == 0
+                ask=script.ask, say=script.say, pause=no_wait) == 0
     assert load_calibration(again, spider) == cal
 
 
@@ -105,7 +109,7 @@ def test_quitting_writes_nothing(tmp_path, answers):
     out = tmp_path / "x.yaml"
     script = Script(*answers)      # q, Ctrl-D (the script runs out), or no at the end
     assert main(["--robot", "spider", "--backend", "dry", "--out", str(out)], ask=script.ask,
-                say=script.say) == 1
+                say=script.say, pause=no_wait) == 1
     assert not out.exists()
     assert "nothing written" in script.said[-1]
 
@@ -113,11 +117,11 @@ def test_quitting_writes_nothing(tmp_path, answers):
 def test_bad_arguments_are_one_line_and_exit_code_2(tmp_path):
     script = Script()
     assert main(["--robot", "nosuchrobot", "--backend", "dry"], ask=script.ask,
-                say=script.say) == 2
+                say=script.say, pause=no_wait) == 2
     assert script.said[-1].startswith("calibrate: no robot file 'nosuchrobot'")
     bad = tmp_path / "bad.yaml"
     bad.write_text("joints: {}\n")
-    assert main(["--robot", "spider", "--from", str(bad)], ask=script.ask, say=script.say) == 2
+    assert main(["--robot", "spider", "--from", str(bad)], ask=script.ask, say=script.say, pause=no_wait) == 2
     assert script.said[-1].startswith("calibrate: joints.joint_front: missing")
 
 
@@ -132,7 +136,7 @@ def test_a_calibration_file_that_cannot_be_written_is_refused_before_the_session
     script = Script()                   # no answer may be asked for
     out = tmp_path / where if where else tmp_path
     assert main(["--robot", "spider", "--backend", "dry", "--out", str(out)], ask=script.ask,
-                say=script.say) == 2
+                say=script.say, pause=no_wait) == 2
     assert script.said[-1] == f"calibrate: --out {out}: {problem.format(tmp=tmp_path)}"
 
 

@@ -247,7 +247,8 @@ def out_problem(out: Path) -> str:
 
 
 def main(argv: list[str] | None = None, ask: Callable[[str], str] = input,
-         say: Callable[[str], None] = print) -> int:
+         say: Callable[[str], None] = print,
+         pause: Callable[[float], None] = time.sleep) -> int:
     parser = argparse.ArgumentParser(
         prog="calibrate", description="Calibrate a physical robot's servos one joint at a time "
                                       "and write its calibration file.")
@@ -271,7 +272,7 @@ def main(argv: list[str] | None = None, ask: Callable[[str], str] = input,
         if problem := out_problem(out):   # before the session: a long one must not be lost
             raise ValueError(f"--out {out}: {problem}")
         backend = open_backend(cal)
-        session = CalibrationSession(body, cal, backend, ask=ask, say=say)
+        session = CalibrationSession(body, cal, backend, ask=ask, say=say, pause=pause)
         try:
             result = session.run()
             keep = result is not None and session.yes(f"write {out}?")
