@@ -86,25 +86,33 @@ def test_start_heading_and_servo_are_physics_settings():
     assert cfg.physics_settings().servo_gain == 72.0
 
 
-def test_paper_trial_counts():
-    cfg = load_config("paper")
-    assert cfg.evolution.robots_per_run == 1600
-    assert cfg.learning.assessments == 110
-    assert cfg.trials_per_run("evolution_only") == 1600 * 3
-    assert cfg.trials_per_run("evolution_learning") == 1600 * 110 * 3
+# preset: (population, offspring, generations), (learning population, iterations), robots per
+# run, brains per robot with learning
+PRESET_SIZES = {
+    "paper": ((100, 50, 30), (10, 10), 1600, 110),
+    "quick": ((12, 6, 4), (6, 4), 36, 30),
+    "steer": ((24, 12, 6), (10, 5), 96, 60),
+}
+
+
+@pytest.mark.parametrize("preset", PRESET_SIZES)
+def test_a_preset_has_its_sizes_and_its_trials_per_run(preset):
+    evolution, learning, robots, brains = PRESET_SIZES[preset]
+    cfg = load_config(preset)
+    assert cfg.name == preset
+    assert (cfg.evolution.population, cfg.evolution.offspring,
+            cfg.evolution.generations) == evolution
+    assert (cfg.learning.population, cfg.learning.iterations) == learning
+    assert cfg.evolution.robots_per_run == robots and cfg.learning.assessments == brains
+    assert cfg.trials_per_run("evolution_only") == robots * 3
+    assert cfg.trials_per_run("evolution_learning") == robots * brains * 3
 
 
 def test_quick_preset_is_the_paper_scaled_down():
     cfg, paper = load_config("quick"), load_config("paper")
-    assert cfg.name == "quick"
-    assert (cfg.evolution.population, cfg.evolution.offspring,
-            cfg.evolution.generations) == (12, 6, 4)
-    assert (cfg.learning.population, cfg.learning.iterations) == (6, 4)
     assert cfg.trial.duration == 30.0
     assert cfg.fitness["min_progress"] == pytest.approx(0.10 * 30 / 50)
-    assert cfg.trials_per_run("evolution_only") == 36 * 3
-    assert cfg.trials_per_run("evolution_learning") == 36 * 30 * 3
-    # Everything else is the paper's.
+    # Everything else (but the sizes) is the paper's.
     assert cfg.physics == paper.physics and cfg.controller == paper.controller
     assert cfg.genome == paper.genome
     assert cfg.learning.scaling == paper.learning.scaling
@@ -115,12 +123,6 @@ def test_quick_preset_is_the_paper_scaled_down():
 
 def test_steer_preset_is_the_quick_preset_at_the_steer_scale():
     cfg, quick = load_config("steer"), load_config("quick")
-    assert cfg.name == "steer"
-    assert (cfg.evolution.population, cfg.evolution.offspring,
-            cfg.evolution.generations) == (24, 12, 6)
-    assert (cfg.learning.population, cfg.learning.iterations) == (10, 5)
-    assert cfg.trials_per_run("evolution_only") == 96 * 3
-    assert cfg.trials_per_run("evolution_learning") == 96 * 60 * 3
     # Only the sizes differ from the quick preset: the same trials, fitness, physics, genome.
     assert cfg.trial == quick.trial and cfg.fitness == quick.fitness
     assert cfg.physics == quick.physics and cfg.controller == quick.controller

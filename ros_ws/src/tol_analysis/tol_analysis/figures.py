@@ -42,6 +42,7 @@ from tol_analysis.plotting import (
     ordered_groups,
     per_generation,
     plot_json,
+    runs_entry,
     runs_phrase,
     save_figure,
     two_panel_series,
@@ -51,17 +52,27 @@ from tol_analysis.runs import RunData
 
 # --- 1, 2: fitness -------------------------------------------------------------------------
 
-def fitness_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure | None:
-    """Mean (a) and max (b) fitness of the population per generation, mean over runs +- std."""
+def mean_and_max_figure(groups: dict[str, list[RunData]], out_dir: Path, name: str,
+                        label: str, title: str, what: str, shading: str,
+                        ylabels: tuple[str, str]) -> Figure | None:
+    """Mean (a) and max (b) of a population measure per generation (the generation table's
+    mean_NAME and max_NAME), mean over runs +- std; None without two generations. ``what`` and
+    ``shading`` go into the caption."""
     if not enough_generations(groups):
         return None
-    files, numbers = two_panel_series(groups, out_dir, "fitness",
-                                       ("mean_fitness", "max_fitness"),
-                                       ("mean fitness", "max fitness"))
-    return Figure("fitness", "fig:fitness", "Fitness per generation",
-                  "(a) Mean and (b) maximum fitness of the population per generation, averaged "
-                  f"over {runs_phrase(groups)}; shaded: ±1 standard deviation over runs"
-                  f"{band_note(groups)}.", files, numbers)
+    files, numbers = two_panel_series(groups, out_dir, name, (f"mean_{name}", f"max_{name}"),
+                                       ylabels)
+    return Figure(name, label, title,
+                  f"(a) Mean and (b) maximum {what} of the population per generation, averaged "
+                  f"over {runs_phrase(groups)}; {shading}{band_note(groups)}.", files, numbers)
+
+
+def fitness_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure | None:
+    """Mean (a) and max (b) fitness of the population per generation, mean over runs +- std."""
+    return mean_and_max_figure(groups, out_dir, "fitness", "fig:fitness",
+                               "Fitness per generation", "fitness",
+                               "shaded: ±1 standard deviation over runs",
+                               ("mean fitness", "max fitness"))
 
 
 def _interpolated(tables: list[dict[str, np.ndarray]], column: str
@@ -84,8 +95,7 @@ def fitness_eval_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figu
         return None
     numbers: dict[str, Any] = {}
     for mode, runs in groups.items():
-        entry: dict[str, Any] = {"runs": len(runs), "seeds": [r.seed for r in runs],
-                                 "per_run": [{"seed": r.seed} for r in runs]}
+        entry = runs_entry(runs, per_run=[{"seed": r.seed} for r in runs])
         tables = [r.generation_table() for r in runs]
         for col in ("mean_fitness", "max_fitness"):
             grid, values, xs, ys = _interpolated(tables, col)
@@ -153,8 +163,7 @@ def traits_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure | N
         return None
     numbers: dict[str, Any] = {}
     for mode, runs in groups.items():
-        entry: dict[str, Any] = {"runs": len(runs), "seeds": [r.seed for r in runs],
-                                 "descriptors": list(TRAITS)}
+        entry = runs_entry(runs, descriptors=list(TRAITS))
         tables = [r.generation_table() for r in runs]
         for trait in TRAITS:
             gens, values = aligned(tables, trait)
@@ -214,8 +223,7 @@ def landscape_figure(mode: str, runs: list[RunData], out_dir: Path) -> Figure | 
     fitness = np.array([x.fitness for _, x in robots])
     scatter = len(robots) < SCATTER_BELOW
     key = f"landscape_{mode}"
-    entry: dict[str, Any] = {"runs": len(runs), "seeds": [r.seed for r in runs],
-                             "robots": len(robots), "style": "scatter" if scatter else "binned"}
+    entry = runs_entry(runs, robots=len(robots), style="scatter" if scatter else "binned")
     fig = new_figure(10, 4.2)
     axes = fig.subplots(1, 2)
     for ax, (letter, xd, yd) in zip(axes, LANDSCAPE_PANELS):
@@ -289,16 +297,12 @@ def learning_delta_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Fi
 
 def velocity_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure | None:
     """Mean (a) and max (b) displacement velocity of the population per generation."""
-    if not enough_generations(groups):
-        return None
-    files, numbers = two_panel_series(groups, out_dir, "velocity",
-                                       ("mean_velocity", "max_velocity"),
-                                       ("mean velocity (m/s)", "max velocity (m/s)"))
-    return Figure("velocity", "fig:verlocity", "Displacement velocity per generation",
-                  "(a) Mean and (b) maximum displacement velocity (straight-line distance from "
-                  "start to end over trial time, mean over the best brain's target trials) of "
-                  f"the population per generation, averaged over {runs_phrase(groups)}; "
-                  f"shaded ±1 std{band_note(groups)}.", files, numbers)
+    # fig:verlocity: the paper's label, as it spells it
+    return mean_and_max_figure(groups, out_dir, "velocity", "fig:verlocity",
+                               "Displacement velocity per generation",
+                               "displacement velocity (straight-line distance from start to end "
+                               "over trial time, mean over the best brain's target trials)",
+                               "shaded ±1 std", ("mean velocity (m/s)", "max velocity (m/s)"))
 
 
 # --- all -----------------------------------------------------------------------------------

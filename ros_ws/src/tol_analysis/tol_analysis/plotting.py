@@ -120,11 +120,17 @@ def draw_band(ax: Any, x: np.ndarray, mean: np.ndarray, low: np.ndarray, high: n
                         color=colour, alpha=0.25, linewidth=0)
 
 
+def runs_entry(runs: Sequence[RunData], **extra: Any) -> dict[str, Any]:
+    """The start of a figure's numbers for one method: how many runs it drew and their seeds,
+    then ``extra``."""
+    return {"runs": len(runs), "seeds": [r.seed for r in runs], **extra}
+
+
 def per_generation(groups: dict[str, list[RunData]], columns: Sequence[str]) -> dict:
     """{mode: {runs, seeds, generation, n_runs, <col>_mean, <col>_std}} over the runs."""
     out = {}
     for mode, runs in groups.items():
-        entry: dict[str, Any] = {"runs": len(runs), "seeds": [r.seed for r in runs]}
+        entry = runs_entry(runs)
         tables = [r.generation_table() for r in runs]
         for col in columns:
             gens, values = aligned(tables, col)

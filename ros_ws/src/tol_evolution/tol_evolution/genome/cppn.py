@@ -22,6 +22,7 @@ import json
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -60,6 +61,12 @@ _NODE_KEYS = ("id", "kind", "activation")
 _CONNECTION_KEYS = ("source", "destination", "weight", "enabled")
 
 
+def _read_only(attribute: str, doc: str) -> property:
+    """A read-only property giving ``self.<attribute>``: the genome's structure, which no one
+    may set (the genome is immutable; its caches depend on it)."""
+    return property(attrgetter(attribute), doc=doc)
+
+
 class Genome:
     """An immutable feed-forward CPPN genome. The constructor validates (GenomeError)."""
 
@@ -85,24 +92,11 @@ class Genome:
 
     # --- structure -------------------------------------------------------------------------
 
-    @property
-    def n_inputs(self) -> int:
-        """Inputs the caller passes (the bias not counted)."""
-        return self._n_inputs
-
-    @property
-    def n_outputs(self) -> int:
-        return self._n_outputs
-
-    @property
-    def nodes(self) -> tuple[NodeGene, ...]:
-        """Node genes sorted by id."""
-        return self._nodes
-
-    @property
-    def connections(self) -> tuple[ConnectionGene, ...]:
-        """Connection genes sorted by key."""
-        return self._connections
+    n_inputs = _read_only("_n_inputs", "Inputs the caller passes (the bias not counted): int.")
+    n_outputs = _read_only("_n_outputs", "Outputs the CPPN computes: int.")
+    nodes = _read_only("_nodes", "Node genes sorted by id: tuple[NodeGene, ...].")
+    connections = _read_only("_connections",
+                             "Connection genes sorted by key: tuple[ConnectionGene, ...].")
 
     @property
     def output_ids(self) -> range:
@@ -410,21 +404,11 @@ class Genome:
         for key in ("nodes", "connections"):
             if not isinstance(data[key], list):
                 raise GenomeError(f"genome: {key} must be a list")
-        nodes = []
-        for k, raw in enumerate(data["nodes"]):
-            where = f"genome: nodes[{k}]"
-            if not isinstance(raw, Mapping):
-                raise GenomeError(f"{where} must be a mapping")
-            _check_keys(raw, _NODE_KEYS, where)
-            nodes.append(NodeGene(raw["id"], raw["kind"], raw["activation"]))
-        connections = []
-        for k, raw in enumerate(data["connections"]):
-            where = f"genome: connections[{k}]"
-            if not isinstance(raw, Mapping):
-                raise GenomeError(f"{where} must be a mapping")
-            _check_keys(raw, _CONNECTION_KEYS, where)
-            connections.append(ConnectionGene(raw["source"], raw["destination"], raw["weight"],
-                                              raw["enabled"]))
+        nodes = _genes(data, "nodes", _NODE_KEYS,
+                       lambda raw: NodeGene(raw["id"], raw["kind"], raw["activation"]))
+        connections = _genes(data, "connections", _CONNECTION_KEYS,
+                             lambda raw: ConnectionGene(raw["source"], raw["destination"],
+                                                        raw["weight"], raw["enabled"]))
         return cls(data["n_inputs"], data["n_outputs"], nodes, connections)
 
     def to_json(self, indent: int | None = None) -> str:
@@ -485,6 +469,20 @@ def _check_gene_types(nodes: tuple[Any, ...], connections: tuple[Any, ...]) -> N
         if not isinstance(c.enabled, bool):
             raise GenomeError(f"genome: connection {c.source}->{c.destination} enabled must be "
                               f"true or false, got {c.enabled!r}")
+
+
+def _genes(data: Mapping[str, Any], key: str, keys: tuple[str, ...],
+           gene: Callable[[Mapping[str, Any]], Any]) -> list[Any]:
+    """The genes of ``data[key]`` (a list of mappings with exactly ``keys``), each made by
+    ``gene``; GenomeError naming the first entry that is not such a mapping."""
+    genes = []
+    for k, raw in enumerate(data[key]):
+        where = f"genome: {key}[{k}]"
+        if not isinstance(raw, Mapping):
+            raise GenomeError(f"{where} must be a mapping")
+        _check_keys(raw, keys, where)
+        genes.append(gene(raw))
+    return genes
 
 
 def _check_keys(raw: Mapping[str, Any], keys: tuple[str, ...], where: str) -> None:
