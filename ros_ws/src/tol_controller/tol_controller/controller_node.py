@@ -1,6 +1,6 @@
 """Controller node: drives a modular robot toward a target with the CPG + steering controller.
 
-    ros2 run tol_controller controller_node                   # spider + spider.brain.json
+    ros2 run tol_controller controller_node                   # lizard + lizard.brain.json
     ros2 run tol_controller controller_node --ros-args -p robot:=gecko -p target:="[0.0, 10.0]"
     ros2 run tol_controller controller_node --ros-args -p pose_source:=pose   # motion capture
 
@@ -67,7 +67,7 @@ class ControllerNodeSettings:
     from."""
 
     robot: str = DEFAULT_ROBOT
-    brain: str = ""                     # '' : the robot file's brain (spider.brain.json)
+    brain: str = ""                     # '' : the robot file's brain (lizard.brain.json)
     target: tuple[float, ...] = (10.0, 0.0)
     control: ControllerSettings = field(default_factory=ControllerSettings, metadata=group(
         only=("control_rate", "integrator", "steering_exponent", "input_timeout",

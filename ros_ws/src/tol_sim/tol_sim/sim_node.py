@@ -1,6 +1,6 @@
 """Simulator node: a PyBullet robot on ROS topics, and fast trials as a service.
 
-    ros2 run tol_sim sim_node                                  # the spider, wall-clock pace
+    ros2 run tol_sim sim_node                                  # the lizard, wall-clock pace
     ros2 run tol_sim sim_node --ros-args -p robot:=snake -p real_time_factor:=0.0
     ros2 run tol_sim sim_node --ros-args -r __ns:=/worker1 -p live:=false   # a trial worker
 
