@@ -115,11 +115,6 @@ LAYERS: dict[str, tuple[str, ...]] = {
     # The analysis's command: the library below it and the commands' manners (cli/terminal.py).
     "tol_analysis.analyze": ("tol_analysis", "tol_evolution.cli"),
 }
-# Import cycles that another change is removing right now; each must go with it.
-KNOWN_CYCLES: tuple[frozenset[str], ...] = (
-    # tol_hardware: calibration.py <-> servo.py, being untangled in tol_hardware (issue 23)
-    frozenset({"tol_hardware.calibration", "tol_hardware.servo"}),
-)
 # --- function length ------------------------------------------------------------------------
 MAX_FUNCTION_LINES = 80
 # Figure code draws one panel after another (axes, labels, legends): a long function there is
@@ -290,7 +285,7 @@ def test_every_layer_lies_above_the_ones_it_names_and_none_above_itself():
 
 
 def test_no_module_of_the_project_imports_itself_through_others():
-    cycles = [c for c in import_cycles(import_graph()) if frozenset(c) not in KNOWN_CYCLES]
+    cycles = import_cycles(import_graph())
     for cycle in cycles:
         print("import cycle: " + " -> ".join(cycle))
     assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
