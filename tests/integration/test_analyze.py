@@ -13,6 +13,8 @@ from rosproc import ROS2, ros_env
 
 from tol_evolution.bag.reader import read_run
 
+pytestmark = pytest.mark.slow  # ./scripts/test fast leaves this file out
+
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
 FIGURES = ("fitness", "fitness_eval", "traits", "landscape_evolution_only",
            "landscape_evolution_learning", "learning_delta", "velocity", "trajectory",

@@ -58,6 +58,7 @@ def check_pose(msg: PoseStamped, x: float, y: float, heading: float,
     assert math.degrees(angle_error(yaw, heading)) <= 2.0, (math.degrees(yaw), heading)
 
 
+@pytest.mark.slow
 def test_image_frames_give_poses_and_a_frame_without_the_core_gives_none(ros_domain,
                                                                         camera_file, frames):
     with_core, without = frames
@@ -102,6 +103,7 @@ def test_image_frames_give_poses_and_a_frame_without_the_core_gives_none(ros_dom
         assert node.alive()
 
 
+@pytest.mark.slow
 def test_a_device_image_sequence_gives_poses_stamped_at_capture(ros_domain, camera_file,
                                                                 frames, tmp_path):
     with_core, _ = frames

@@ -12,7 +12,7 @@ import pytest
 from rosproc import ROS2, ros_env
 from test_experiment import TINY, command, essence, summary_of
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 MODES = ("evolution_only", "evolution_learning")
 
 

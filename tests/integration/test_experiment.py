@@ -22,7 +22,7 @@ from rosproc import ROS2, ros_env
 
 from tol_evolution.bag.reader import read_run
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
 SEED = 3
 # Runs a command so that it kills itself right after recording N trials (the crash tests').

@@ -348,6 +348,7 @@ def check_answer(case: Case, resp) -> str:
     return ""
 
 
+@pytest.mark.slow
 def test_fuzzed_requests_are_refused_clearly_and_the_worker_keeps_its_answers(ros_domain):
     from support import random_brain
 

@@ -19,7 +19,8 @@ from test_experiment import essence
 from tol_evolution.cli.experiment import run_in_process
 from tol_evolution.run.config import load_config
 
-pytestmark = [pytest.mark.ros, pytest.mark.skipif(bool(unavailable()), reason=unavailable())]
+pytestmark = [pytest.mark.ros, pytest.mark.slow,
+              pytest.mark.skipif(bool(unavailable()), reason=unavailable())]
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 

@@ -25,6 +25,7 @@ pytestmark = pytest.mark.ros
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
+@pytest.mark.slow
 def test_default_nodes_walk_the_example_robot_and_topics_carry_the_documented_types(ros_domain):
     with nodes(ros_domain, ("tol_sim", "sim_node"),
                ("tol_controller", "controller_node")) as (sim, ctl), client(ros_domain) as c:
@@ -96,6 +97,7 @@ def test_lockstep_live_run_reproduces_the_fast_trial_exactly(ros_domain):
     assert np.hypot(*fast.path[-1, 1:3]) > 0.0
 
 
+@pytest.mark.slow
 def test_controller_node_holds_neutral_on_stale_pose_and_resumes(ros_domain):
     with nodes(ros_domain, ("tol_controller", "controller_node", "--ros-args",
                             "-p", "input_timeout:=0.5")) as (ctl,), client(ros_domain) as c:
@@ -179,6 +181,7 @@ def test_lockstep_controller_survives_stamps_that_jump_forward_and_back(ros_doma
         assert ctl.alive()
 
 
+@pytest.mark.slow
 def test_timer_controller_judges_pose_stamps_by_the_clock_of_their_source(ros_domain):
     """A pose from 1970 or 2033 on a wall clock is not taken (neutral, a warning); poses in sim
     time are taken while a simulator publishes /clock, as sim_node does."""

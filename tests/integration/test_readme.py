@@ -190,7 +190,8 @@ def test_the_scripts_take_their_readme_commands(request, checkout, tmp_path):
     wrong = []   # every command is tried, so one that fails does not hide the others
     for command, args in commands.items():
         before = setup_calls(checkout)
-        out = run(args, checkout, dict(os.environ))
+        # One process: pytest-xdist's workers would each import every conftest for nothing.
+        out = run(args, checkout, {**os.environ, "TOL_TEST_WORKERS": "0"})
         said = (f"{shlex.join(args)}: exit {out.returncode}\n"
                 f"{out.stdout[-1500:]}{out.stderr[-1500:]}")
         if setup_calls(checkout) != before + 1:
@@ -210,6 +211,7 @@ def test_the_scripts_take_their_readme_commands(request, checkout, tmp_path):
     assert not wrong, "\n\n".join(wrong)
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_the_demo_walks_and_matches_the_fast_trial(request, checkout, tmp_path, ros_domain):
     (args,) = mine(request, tmp_path).values()
@@ -250,6 +252,7 @@ def test_sim_node_and_controller_node_walk_the_lizard(request, tmp_path, ros_dom
         assert s.alive() and c.alive()
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_an_experiment_records_its_run(request, tmp_path, ros_domain):
     (args,) = mine(request, tmp_path).values()

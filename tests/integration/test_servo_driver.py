@@ -299,6 +299,7 @@ def check_stop_and_start(rig: Rig) -> None:
     assert diag["rate_hz"] == "50"
 
 
+@pytest.mark.slow
 def test_driver_follows_the_controller_through_the_calibration_and_its_watchdogs(
         ros_domain, tmp_path):
     poses = recorded_poses()
@@ -328,6 +329,7 @@ def test_driver_follows_the_controller_through_the_calibration_and_its_watchdogs
         assert regs.writes[-1]["register"] == 0xFD and all_off(regs.states[-1][1])
 
 
+@pytest.mark.slow
 def test_dry_run_works_anywhere_and_bad_parameters_exit_with_code_2(ros_domain, tmp_path):
     with nodes(ros_domain, ("tol_hardware", "servo_driver_node", "--ros-args",
                             "-p", "robot:=spider", "-p", "backend:=dry")) as (drv,), \

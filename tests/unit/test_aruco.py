@@ -197,6 +197,7 @@ def test_fisheye_pixels_are_undistorted_with_the_equidistant_model():
 
 # --- the tracker ----------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_the_core_is_found_within_5_mm_and_2_degrees_over_random_poses(scene):
     """Positions within +-1 m, any heading, the core's centre 3-8 cm up and tilted up to 5
     degrees (a walking robot rocks), on a textured floor."""
@@ -209,6 +210,7 @@ def test_the_core_is_found_within_5_mm_and_2_degrees_over_random_poses(scene):
     assert pos.max() <= 0.005 and head.max() <= 2.0
 
 
+@pytest.mark.slow
 def test_lens_distortion_is_taken_into_account():
     cam = overhead_camera(distortion=(-0.12, 0.02, 0.001, -0.0005, 0.0))
     tracker = MarkerTracker(camera_from_dict(cam.camera_info()), core_size_m=CORE,

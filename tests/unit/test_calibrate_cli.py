@@ -121,7 +121,8 @@ def test_bad_arguments_are_one_line_and_exit_code_2(tmp_path):
     assert script.said[-1].startswith("calibrate: no robot file 'nosuchrobot'")
     bad = tmp_path / "bad.yaml"
     bad.write_text("joints: {}\n")
-    assert main(["--robot", "spider", "--from", str(bad)], ask=script.ask, say=script.say, pause=no_wait) == 2
+    assert main(["--robot", "spider", "--from", str(bad)], ask=script.ask, say=script.say,
+                pause=no_wait) == 2
     assert script.said[-1].startswith("calibrate: joints.joint_front: missing")
 
 

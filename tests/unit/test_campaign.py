@@ -20,6 +20,8 @@ from tol_evolution.run.evolution import RunError
 from tol_evolution.run.scheduler import InProcessBackend
 from tol_sim.trial import TrialRunner
 
+pytestmark = pytest.mark.slow  # ./scripts/test fast leaves this file out
+
 MODES = ["evolution_only", "evolution_learning"]
 
 

@@ -152,6 +152,7 @@ def test_initial_genome_applies_the_start_mutations():
     assert len(started.connections) >= len(bare.connections)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("params, min_hidden", [(NeatParams(), 5), (STRUCTURAL, 20)],
                          ids=["defaults", "structural"])
 def test_a_long_lineage_stays_feed_forward_and_bounded(params, min_hidden):

@@ -28,6 +28,8 @@ from tol_evolution.run.scheduler import InProcessBackend
 from tol_sim.outcome import STATUS_INVALID, TrialOutcome
 from tol_sim.trial import TrialRunner
 
+pytestmark = pytest.mark.slow  # ./scripts/test fast leaves this file out
+
 CFG = load_config("quick", {"evolution": {"population": 4, "offspring": 2, "generations": 1},
                             "learning": {"population": 4, "iterations": 1},
                             "trial": {"duration": 2.0}, "fitness": {"min_progress": 0.002}})

@@ -25,6 +25,8 @@ from tol_evolution.run.evolution import EvolutionRun
 from tol_evolution.run.scheduler import InProcessBackend
 from tol_sim.trial import TrialRunner
 
+pytestmark = pytest.mark.slow  # ./scripts/test fast leaves this file out
+
 matplotlib.use("Agg")
 
 CFG = load_config("quick", {"evolution": {"population": 4, "offspring": 2, "generations": 2},

@@ -420,6 +420,7 @@ def _bad_body_texts(rng: np.random.Generator) -> list[tuple[str, bytes, tuple[st
     return texts
 
 
+@pytest.mark.slow
 def test_fuzz_body_files(tmp_path):
     """Robot files: empty, truncated, garbage, deep, huge, mutated examples (JSON and YAML)."""
     fuzz = Fuzz("body files")
@@ -477,6 +478,7 @@ def test_fuzz_body_files(tmp_path):
     fuzz.finish()
 
 
+@pytest.mark.slow
 def test_fuzz_flattened_bodies():
     """Bodies flattened breadth-first (as in tol_msgs/Body and the bags), field values of the
     message types (int32 parent and rotation, string face and type) drawn at random."""
@@ -607,6 +609,7 @@ def _mutate_brain(rng: np.random.Generator, d: dict) -> tuple[dict | object, boo
     return d, huge
 
 
+@pytest.mark.slow
 def test_fuzz_brains(tmp_path):
     """Brains for each example body: mutated contents, files (JSON, YAML, mutated bytes) and
     flat weight vectors of the wrong size or not finite."""

@@ -52,29 +52,75 @@ NO_MESSAGE_PACKAGE = (
 FORBIDDEN = ("rclpy", "pybullet")
 
 
-def loaded_after_import(module: str) -> set[str]:
-    """Top-level package names in sys.modules after importing ``module`` in a fresh process."""
-    code = (f"import importlib, json, sys; importlib.import_module({module!r}); "
-            f"print(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}})))")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120)
-    assert proc.returncode == 0, f"importing {module} failed:\n{proc.stderr[-2000:]}"
-    return set(json.loads(proc.stdout.strip().splitlines()[-1]))
+# Imports in a fresh interpreter cost a second or more each (numpy, scipy, matplotlib, OpenCV):
+# one interpreter loads those libraries -- allowed in every layer, and checked to pull in
+# nothing forbidden -- and forks a child per module, which imports it and reports sys.modules.
+# A child starts from a clean copy of the parent, so each module is still imported alone.
+_ALLOWED_EVERYWHERE = ("numpy", "scipy.stats", "scipy.integrate", "scipy.spatial",
+                       "sklearn.neighbors", "yaml", "matplotlib", "matplotlib.pyplot", "mcap",
+                       "mcap_ros2.decoder", "cv2", "PIL.Image")
+_FORK_SERVER = """
+import importlib, json, os, sys
+import matplotlib
+matplotlib.use("Agg")
+for lib in json.loads(sys.argv[1]):
+    try:
+        importlib.import_module(lib)
+    except ImportError:
+        pass
+def top_level():
+    return sorted({m.split(".")[0] for m in sys.modules})
+report = {"": top_level()}
+for module in json.loads(sys.argv[2]):
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        try:
+            importlib.import_module(module)
+            out = {"loaded": top_level()}
+        except BaseException as exc:
+            out = {"error": f"{type(exc).__name__}: {exc}"}
+        os.write(write, json.dumps(out).encode())
+        os._exit(0)
+    os.close(write)
+    with os.fdopen(read) as pipe:
+        report[module] = json.loads(pipe.read() or '{"error": "the child died"}')
+    os.waitpid(pid, 0)
+print(json.dumps(report))
+"""
+_CONTROLS = ("tol_sim.world", "tol_evolution.ros.workers", "tol_controller.messages")
+
+
+@pytest.fixture(scope="module")
+def loaded_after_import() -> dict[str, set[str]]:
+    """Top-level package names in sys.modules after importing each module alone, for every
+    module this file checks (keyed by module name; "" is what the fork server preloaded)."""
+    modules = sorted({*NO_ROS_NO_PHYSICS, *NO_MESSAGE_PACKAGE, *_CONTROLS})
+    proc = subprocess.run([sys.executable, "-c", _FORK_SERVER, json.dumps(_ALLOWED_EVERYWHERE),
+                           json.dumps(modules)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    preloaded = set(report.pop(""))
+    assert not preloaded & {*FORBIDDEN, "tol_msgs"}, "the preloaded libraries pull in ROS"
+    errors = {m: r["error"] for m, r in report.items() if "error" in r}
+    assert not errors, f"importing failed: {errors}"
+    return {m: set(r["loaded"]) for m, r in report.items()}
 
 
 @pytest.mark.parametrize("module", NO_ROS_NO_PHYSICS)
-def test_pure_modules_import_neither_rclpy_nor_pybullet(module):
-    loaded = loaded_after_import(module)
+def test_pure_modules_import_neither_rclpy_nor_pybullet(module, loaded_after_import):
+    loaded = loaded_after_import[module]
     assert not loaded & set(FORBIDDEN), f"{module} pulls in {sorted(loaded & set(FORBIDDEN))}"
     if module in NO_MESSAGE_PACKAGE:
         assert "tol_msgs" not in loaded, f"{module} needs the tol_msgs Python package"
 
 
-def test_the_check_sees_a_module_that_does_import_them():
+def test_the_check_sees_a_module_that_does_import_them(loaded_after_import):
     """The check itself can fail: the simulator and the ROS layer do load them."""
-    assert "pybullet" in loaded_after_import("tol_sim.world")
-    assert "rclpy" in loaded_after_import("tol_evolution.ros.workers")
-    assert "tol_msgs" in loaded_after_import("tol_controller.messages")
+    assert "pybullet" in loaded_after_import["tol_sim.world"]
+    assert "rclpy" in loaded_after_import["tol_evolution.ros.workers"]
+    assert "tol_msgs" in loaded_after_import["tol_controller.messages"]
 
 
 def test_status_codes_and_event_kinds_are_the_messages_constants():

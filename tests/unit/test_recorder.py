@@ -343,6 +343,7 @@ def message_records(path: Path) -> list[tuple]:
             for _, m in s.messages]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fraction", [0.3, 0.6, 0.9, 0.999])
 def test_cut_file_reads_complete_chunks_and_repair_keeps_exactly_them(long_bag, tmp_path,
                                                                       fraction):
@@ -482,6 +483,7 @@ def test_a_file_that_is_not_mcap_is_refused_by_reader_and_repair_alike(long_bag,
     assert path.read_bytes()[8:] == data[8:]      # left as it was
 
 
+@pytest.mark.slow
 def test_fuzz_corrupted_bags_never_give_a_wrong_value(long_bag, tmp_path):
     """Seeded: 100 bytes of junk at 40 places (chunks, indexes, summary, footer). The reader
     either raises one clear BagError (the file and a byte offset) or returns exactly what
