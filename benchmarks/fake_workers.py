@@ -1,6 +1,6 @@
 """A fake backend of many workers, for measuring the orchestrator at scale (the scheduler and
-campaign-gain benchmarks): FakeWorkers speaks the Scheduler's Backend protocol with no physics,
-only time, and answers with synthetic outcomes of the right shape.
+campaign-gain benchmarks): FakeWorkers speaks the Scheduler's TrialBackend protocol with no
+physics, only time, and answers with synthetic outcomes of the right shape.
 
 Also here: the synthetic paths, the serialised RunTrials answers the fake can hand out (as a
 sim_node sends them), an example batch, and the options of the fake workers (declared once for
@@ -59,8 +59,8 @@ def synthetic_paths(count: int, duration: float, seed: int = 3) -> list[np.ndarr
 
 
 class FakeWorkers:
-    """The Scheduler's Backend protocol over ``workers`` simulated workers: no physics, only
-    time. Like RosWorkers, each worker holds up to ``depth`` requests and runs them one after
+    """The Scheduler's TrialBackend protocol over ``workers`` simulated workers: no physics,
+    only time. Like RosWorkers, each worker holds up to ``depth`` requests and runs them one after
     the other; a trial takes ``trial_time`` x a log-normal jitter (mean 1) of wall time, and a
     request answers when its last trial is done, with synthetic outcomes (shared paths of the
     right shape). A timer heap, no threads: ``submit`` computes when the request will be done,

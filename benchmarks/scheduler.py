@@ -35,7 +35,7 @@ from benchmarks.scheduler_profile import profile_report, profiled_campaign
 from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import load_config
 from tol_evolution.run.evolution import EvolutionRun
-from tol_evolution.run.scheduler import Backend
+from tol_evolution.run.scheduler import TrialBackend
 
 NAME = "scheduler"
 DURATION = "~3.5 min"
@@ -129,11 +129,11 @@ def sched_measure(label: str, workers: int, runs: int, backend: FakeWorkers, go)
                     cpu, backend.trial_time)
 
 
-def one_run(cfg, backend: Backend, out: Path) -> None:
+def one_run(cfg, backend: TrialBackend, out: Path) -> None:
     EvolutionRun(cfg, "evolution_learning", 1, out, backend, log=quiet).run()
 
 
-def campaign_run(cfg, reps: int, backend: Backend, out: Path,
+def campaign_run(cfg, reps: int, backend: TrialBackend, out: Path,
                  campaign_cls: type = Campaign) -> None:
     campaign_cls(cfg, ["evolution_learning", "evolution_only"], reps, out, backend,
                  log=quiet).run()

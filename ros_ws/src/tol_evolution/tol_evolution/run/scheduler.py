@@ -61,10 +61,6 @@ class TrialBackend(Protocol):
         ...
 
 
-# The old name, until benchmarks/ (scripts/bench.py) imports TrialBackend.
-Backend = TrialBackend
-
-
 class InProcessBackend:
     """Runs each batch synchronously in this process (tests, benchmarks, debugging)."""
 
