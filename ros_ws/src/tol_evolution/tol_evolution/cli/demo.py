@@ -30,12 +30,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from tol_controller.body import (
     DEFAULT_ROBOT,
     Body,
-    BodyError,
+    RobotFileError,
     brain_file_for,
     load_body,
     resolve_robot_file,
 )
-from tol_controller.brain import Brain, BrainError, load_brain
+from tol_controller.brain import Brain, load_brain
 from tol_controller.checks import require_number
 from tol_controller.messages import stamp_seconds
 from tol_controller.steering import heading_error, yaw_from_quaternion
@@ -202,7 +202,8 @@ def report(body, path, target: tuple[float, float], args: argparse.Namespace) ->
 
 def checked(args: argparse.Namespace) -> tuple[str, str, Body, Brain]:
     """The robot file, brain file, body and brain of the options, every number checked;
-    BodyError, BrainError, FileNotFoundError or ValueError naming what is wrong."""
+    RobotFileError (a BodyError or BrainError), FileNotFoundError or ValueError naming what
+    is wrong."""
     require_number("--duration", args.duration, 0, strict=True, maximum=MAX_DURATION)
     require_number("--distance", args.distance, 0, strict=True)
     require_number("--target-direction", args.target_direction)
@@ -219,7 +220,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser().parse_args(argv)
     try:
         body_file, brain_file, body, brain = checked(args)
-    except (BodyError, BrainError, FileNotFoundError, ValueError) as exc:
+    except (RobotFileError, FileNotFoundError, ValueError) as exc:
         print(f"demo: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     target = target_point(math.radians(args.target_direction), args.distance)

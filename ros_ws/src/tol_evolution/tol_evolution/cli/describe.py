@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tol_controller.body import BodyError, load_body, resolve_robot_file
+from tol_controller.body import RobotFileError, load_body, resolve_robot_file
 from tol_evolution.cli.terminal import command, print_json
 from tol_evolution.run.descriptors import NO_OFF_AXIS_SYMMETRY, describe
 
@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         body = load_body(resolve_robot_file(args.body))
         result = describe(body, no_off_axis_symmetry=args.no_off_axis_symmetry)
-    except (BodyError, FileNotFoundError, ValueError) as exc:
+    except (RobotFileError, FileNotFoundError, ValueError) as exc:
         print(f"describe: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     print_json(result, args.indent)

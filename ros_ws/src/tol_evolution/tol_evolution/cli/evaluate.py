@@ -20,8 +20,8 @@ import math
 import sys
 from typing import Any
 
-from tol_controller.body import BodyError, brain_file_for, load_body, resolve_robot_file
-from tol_controller.brain import BrainError, load_brain
+from tol_controller.body import RobotFileError, brain_file_for, load_body, resolve_robot_file
+from tol_controller.brain import load_brain
 from tol_controller.checks import require_number
 from tol_controller.controller import ControllerSettings
 from tol_evolution.cli.terminal import command, print_json
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> None:
         control = ControllerSettings(control_rate=args.control_rate, integrator=args.integrator)
         result = evaluate(args.body, args.brain, directions, args.duration, physics, control,
                           args.distance)
-    except (BodyError, BrainError, FileNotFoundError, ValueError) as exc:
+    except (RobotFileError, FileNotFoundError, ValueError) as exc:
         print(f"evaluate: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     print_json(result, args.indent)
