@@ -24,14 +24,16 @@ from benchmarks import (
     rates,
     scheduler,
     speed,
+    split,
     video,
 )
 from benchmarks.common import Benchmark, HelpFormatter
 
-MODULES = (speed, rates, gaits, loop, video, orchestration, hosts, scheduler, campaign_gain)
+MODULES = (speed, rates, gaits, loop, split, video, orchestration, hosts, scheduler,
+           campaign_gain)
 BENCHMARKS: tuple[Benchmark, ...] = tuple(Benchmark.of(m) for m in MODULES)
-HELPER_MODULES = frozenset({"__main__", "cli", "common", "fake_workers", "scheduler_costs",
-                            "scheduler_profile"})
+HELPER_MODULES = frozenset({"__main__", "bodies", "cli", "common", "fake_workers",
+                            "scheduler_costs", "scheduler_profile"})
 DEFAULT = BENCHMARKS[0]
 
 EPILOG = f"""\
