@@ -17,7 +17,7 @@ import numpy as np
 import pybullet as pb
 
 from tol_controller.body import Body
-from tol_controller.checks import require_int, require_number
+from tol_controller.checks import require_bool, require_int, require_number
 from tol_controller.geometry import Box, Link, layout, local_frame, quaternion
 from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_EFFORT, SERVO_MAX_VELOCITY
 from tol_controller.steering import yaw_from_quaternion
@@ -57,6 +57,10 @@ class PhysicsSettings:
     # Blow-up detection: the trial stops and reports when any of these is crossed.
     max_speed: float = 5.0               # m/s of the core (servos move a robot << 1 m/s)
     max_height: float = 1.0              # m above the ground (the robot left it)
+    # Collision geometry: False (default) gives every module box its own collision box; True
+    # merges the boxes of one link whose union is exactly a box (merged_boxes) into one, for
+    # fewer contact manifolds. Masses, inertia and visual shapes are the same either way.
+    merge_collision_boxes: bool = False
 
     def __post_init__(self) -> None:
         """Validate every field; the ValueError starts with the field's name."""
@@ -72,6 +76,7 @@ class PhysicsSettings:
                              f"({self.physics_rate:g} Hz), or PyBullet's per-step gain would "
                              f"exceed 1, got {self.servo_tracking:g} 1/s")
         require_int("solver_iterations", self.solver_iterations, 1)
+        require_bool("merge_collision_boxes", self.merge_collision_boxes)
         # The servo model updates every whole number of physics steps (World._servo_update).
         self.steps_per(1.0 / self.servo_rate, "the servo period")
 
@@ -86,6 +91,70 @@ class PhysicsSettings:
             raise ValueError(f"{what} of {period:g} s is not a whole number of physics steps at "
                              f"{self.physics_rate:g} Hz")
         return int(round(n))
+
+
+# A box in a link's frame: (half extents, centre, rotation matrix).
+FramedBox = tuple[np.ndarray, np.ndarray, np.ndarray]
+MERGE_TOLERANCE = 1e-9    # m: faces this close count as touching, extents as equal
+
+
+def _aligned(frame: np.ndarray, rot: np.ndarray) -> np.ndarray | None:
+    """|frame^T rot| if it is a permutation matrix (the box's axes are the frame's), else
+    None."""
+    m = np.abs(frame.T @ rot)
+    return m if np.allclose(m, np.round(m), atol=1e-12) else None
+
+
+def _merge_pair(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The box that is exactly the union of two axis-aligned boxes (centre, half), or None:
+    equal in two axes, touching or overlapping along the third."""
+    (ca, ha), (cb, hb) = a, b
+    same = (np.abs(ca - cb) <= MERGE_TOLERANCE) & (np.abs(ha - hb) <= MERGE_TOLERANCE)
+    if same.sum() < 2:
+        return None
+    k = int(np.argmin(same)) if same.sum() == 2 else 0
+    if abs(ca[k] - cb[k]) > ha[k] + hb[k] + MERGE_TOLERANCE:
+        return None     # apart along k
+    lo, hi = min(ca[k] - ha[k], cb[k] - hb[k]), max(ca[k] + ha[k], cb[k] + hb[k])
+    c, h = ca.copy(), ha.copy()
+    c[k], h[k] = (lo + hi) / 2, (hi - lo) / 2
+    return c, h
+
+
+def merged_boxes(boxes: list[FramedBox]) -> list[FramedBox]:
+    """The same volume as ``boxes`` in as few boxes as pairwise merging finds: two boxes whose
+    axes are parallel, equal in extent and position across two axes and touching along the
+    third become one; a box that merges with none is returned as given. The union covered is
+    exactly the input's (tests/unit/test_collision_merge.py)."""
+    out: list[FramedBox] = []
+    groups: list[tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]], list[int]]] = []
+    for i, (half, pos, rot) in enumerate(boxes):
+        for frame, members, origin in groups:
+            m = _aligned(frame, rot)
+            if m is not None:
+                members.append((frame.T @ pos, m @ half))
+                origin.append(i)
+                break
+        else:
+            groups.append((rot, [(rot.T @ pos, np.asarray(half, dtype=float))], [i]))
+    for frame, members, origin in groups:
+        merged = True
+        while merged:
+            merged = False
+            for i in range(len(members)):
+                for j in range(i + 1, len(members)):
+                    union = _merge_pair(members[i], members[j])
+                    if union is not None:
+                        members[i], origin[i] = union, -1
+                        del members[j], origin[j]
+                        merged = True
+                        break
+                if merged:
+                    break
+        for (c, h), i in zip(members, origin):
+            out.append(boxes[i] if i >= 0 else (h, frame @ c, frame))
+    return out
 
 
 def bullet_indices(links: list[Link]) -> list[int]:
@@ -175,17 +244,26 @@ class World:
         mass = sum(b.mass for b in link.boxes)
         com_body = sum(b.mass * b.pos for b in link.boxes) / mass
         com, _ = local_frame(link, com_body, np.eye(3))
-        halves, positions, orns, colours = [], [], [], []
+        halves, positions, orns, colours, local = [], [], [], [], []
         for b in link.boxes:
             p, r = local_frame(link, b.pos, b.rot)
+            local.append((b.half, p, r))
             halves.append([float(v) for v in b.half])
             positions.append([float(v) for v in p])
             orns.append(quaternion(r))
             colours.append(b.colour)
             self._box_frames.append((b, index, p, r))
-        col = pb.createCollisionShapeArray([pb.GEOM_BOX] * len(halves), halfExtents=halves,
-                                           collisionFramePositions=positions,
-                                           collisionFrameOrientations=orns, physicsClientId=c)
+        col_halves, col_positions, col_orns = halves, positions, orns
+        if self.settings.merge_collision_boxes:
+            merged = merged_boxes(local)
+            col_halves = [[float(v) for v in h] for h, _, _ in merged]
+            col_positions = [[float(v) for v in p] for _, p, _ in merged]
+            col_orns = [quaternion(r) for _, _, r in merged]
+        col = pb.createCollisionShapeArray([pb.GEOM_BOX] * len(col_halves),
+                                           halfExtents=col_halves,
+                                           collisionFramePositions=col_positions,
+                                           collisionFrameOrientations=col_orns,
+                                           physicsClientId=c)
         vis = -1
         if self._visuals:
             vis = pb.createVisualShapeArray([pb.GEOM_BOX] * len(halves), halfExtents=halves,
