@@ -17,6 +17,7 @@ import argparse
 
 from benchmarks import (
     campaign_gain,
+    collision,
     gaits,
     hosts,
     loop,
@@ -29,8 +30,8 @@ from benchmarks import (
 )
 from benchmarks.common import Benchmark, HelpFormatter
 
-MODULES = (speed, rates, gaits, loop, split, video, orchestration, hosts, scheduler,
-           campaign_gain)
+MODULES = (speed, rates, gaits, loop, split, collision, video, orchestration, hosts,
+           scheduler, campaign_gain)
 BENCHMARKS: tuple[Benchmark, ...] = tuple(Benchmark.of(m) for m in MODULES)
 HELPER_MODULES = frozenset({"__main__", "bodies", "cli", "common", "fake_workers",
                             "scheduler_costs", "scheduler_profile"})
