@@ -9,8 +9,8 @@
   three targets), random brains in a gait scale's box.
 - ``option`` (one typed value, default shown by ``HelpFormatter``) and the options several
   benchmarks take (robots, physics), declared here once.
-- Measuring helpers: the median wall time of a call, an experiment run as a command whose last
-  output line is its JSON summary.
+- Measuring helpers: the median wall time of a call, an experiment run as a command and its
+  summary, read from the file its ``summary: PATH`` line names.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ ROS2 = ROOT / "scripts" / "bin" / "ros2"
 ROBOTS = ("spider", "snake", "gecko", "lizard")
 TRIAL_SECONDS = 50.0      # the paper's trial
 DEFAULT_SCALE = GaitScale.of(DEFAULT_GAIT_SCALE)
+SUMMARY_PREFIX = "summary: "   # how a command's output names its summary file
 
 
 @dataclass(frozen=True)
@@ -148,9 +149,13 @@ def quiet(_: str) -> None:
     """A run's or campaign's log that drops every line."""
 
 
-def summary_line(text: str) -> dict:
-    """The JSON summary an experiment prints as its last line."""
-    return json.loads(text.strip().splitlines()[-1])
+def summary_of(output: str) -> dict:
+    """The summary an experiment or campaign wrote: the JSON file named by the last
+    ``summary: PATH`` line of its ``output`` (PATH is its --out's, absolute here)."""
+    lines = [line for line in output.splitlines() if line.startswith(SUMMARY_PREFIX)]
+    if not lines:
+        raise SystemExit(f"no '{SUMMARY_PREFIX}PATH' line in the output: {output[-2000:]}")
+    return json.loads(Path(lines[-1].removeprefix(SUMMARY_PREFIX)).read_text())
 
 
 def run_experiment(cmd: list[str], env: dict[str, str] | None = None) -> dict:
@@ -159,4 +164,4 @@ def run_experiment(cmd: list[str], env: dict[str, str] | None = None) -> dict:
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if proc.returncode:
         raise SystemExit(proc.stderr[-2000:])
-    return summary_line(proc.stdout)
+    return summary_of(proc.stdout)

@@ -24,7 +24,7 @@ from benchmarks.common import (
     ROS2,
     option,
     run_experiment,
-    summary_line,
+    summary_of,
 )
 
 NAME = "hosts"
@@ -69,7 +69,7 @@ def two_hosts_rate(cmd: list[str], domain: int) -> float:
                               str(temp_path("run"))], env, log)
         if run.wait(timeout=900) != 0:
             raise SystemExit(log.read_text()[-2000:])
-        s = summary_line(log.read_text())
+        s = summary_of(log.read_text())
     return s["trials"] / s["wall_time"]
 
 

@@ -4,6 +4,7 @@ fixtures built on them are in conftest.py."""
 from __future__ import annotations
 
 import fcntl
+import json
 import random
 import tempfile
 from contextlib import contextmanager
@@ -48,6 +49,14 @@ def chain_tree(n: int, kind: str = "brick") -> dict:
 def random_brain(body: Body, seed: int = 0, scale: float = 1.0) -> Brain:
     rng = np.random.default_rng(seed)
     return Brain.from_weights(body, rng.uniform(-scale, scale, Brain.size_for(body)))
+
+
+def summary_of(stdout: str, cwd: Path | None = None) -> dict:
+    """The summary an experiment or campaign wrote, from the file its last line names
+    (``summary: PATH``; a relative PATH is from ``cwd``, the command's working directory)."""
+    last = stdout.strip().splitlines()[-1] if stdout.strip() else ""
+    assert last.startswith("summary: "), stdout[-2000:]
+    return json.loads(((cwd or Path()) / last.removeprefix("summary: ")).read_text())
 
 
 # ROS domain ids for integration tests: each test holds an exclusive lock on its id for its

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 from rosproc import ROS2, ros_env
-from test_experiment import TINY, command, essence, summary_of
+from support import summary_of
+from test_experiment import TINY, command, essence
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 MODES = ("evolution_only", "evolution_learning")

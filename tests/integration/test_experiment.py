@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 from rosproc import ROS2, ros_env
+from support import summary_of
 
 from tol_evolution.bag.reader import read_run
 
@@ -43,13 +44,6 @@ def experiment(domain: int, out: Path, mode: str, *extra: str,
                              "--mode", mode, "--seed", str(SEED), "--out", str(out), *extra],
                             env=ros_env(domain), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
-
-
-def summary_of(stdout: str) -> dict:
-    """The summary a command wrote, from the file its last line names (summary: PATH)."""
-    last = stdout.strip().splitlines()[-1]
-    assert last.startswith("summary: "), stdout[-2000:]
-    return json.loads(Path(last.removeprefix("summary: ")).read_text())
 
 
 def finish(proc: subprocess.Popen, timeout: float = 300) -> dict:
@@ -155,6 +149,10 @@ def test_evolution_only_run_assesses_each_inherited_brain_once(ros_domain, tmp_p
                           env=ros_env(ros_domain), capture_output=True, text=True, timeout=300)
     assert node.returncode == 0, node.stderr[-2000:]
     assert essence(node_out) == essence(out)
+    # It writes its summary where `experiment` does and logs where it is.
+    assert f"summary: {node_out / 'summary.json'}" in node.stdout + node.stderr
+    node_summary = json.loads((node_out / "summary.json").read_text())
+    assert node_summary["evaluations"] == summary["evaluations"]
 
 
 @pytest.mark.parametrize(("params", "error"), [

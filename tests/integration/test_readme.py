@@ -19,7 +19,6 @@ ran before this test, and what CI runs first.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import shlex
@@ -33,6 +32,7 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosproc import ROOT, client, nodes, ros_env
 from sensor_msgs.msg import JointState
+from support import summary_of
 
 README = ROOT / "README.md"
 TINY = str(ROOT / "tests" / "data" / "tiny.yaml")
@@ -259,7 +259,7 @@ def test_an_experiment_records_its_run(request, tmp_path, ros_domain):
     out = run(args, ROOT, ros_env(ros_domain))
     assert out.returncode == 0, out.stderr[-3000:]
     assert re.search(r"^gen 2: trials \d+/\d+", out.stdout + out.stderr, re.M), out.stderr[-2000:]
-    summary = json.loads(out.stdout.splitlines()[-1])
+    summary = summary_of(out.stdout, ROOT)
     assert summary["mode"] == "evolution_only" and summary["trials"] > 0
     assert Path(summary["bag"]).resolve() == (tmp_path / "quick-eo-1" / "bag").resolve()
     assert (tmp_path / "quick-eo-1" / "run.json").is_file()
