@@ -27,23 +27,28 @@ SRC = Path(__file__).resolve().parents[2] / "ros_ws" / "src"
 
 NO_ROS_NO_PHYSICS = (
     "tol_controller.body", "tol_controller.brain", "tol_controller.cpg",
-    "tol_controller.steering", "tol_controller.controller",
-    "tol_sim.outcome",
-    "tol_hardware.calibration", "tol_hardware.servo", "tol_hardware.backends",
-    "tol_hardware.calibrate",
+    "tol_controller.steering", "tol_controller.controller", "tol_controller.limits",
+    "tol_controller.parameters",
+    "tol_sim.outcome", "tol_sim.requests",
+    "tol_hardware.calibration", "tol_hardware.pca9685", "tol_hardware.servo",
+    "tol_hardware.backends", "tol_hardware.calibrate",
     "tol_evolution.genome.genes", "tol_evolution.genome.cppn", "tol_evolution.genome.decode",
     "tol_evolution.optim.ea", "tol_evolution.optim.revde", "tol_evolution.results.scores",
     "tol_evolution.run.config", "tol_evolution.run.fitness", "tol_evolution.run.descriptors",
     "tol_evolution.run.assessment", "tol_evolution.run.scheduler",
     "tol_evolution.run.evolution",
     "tol_evolution.bag.records", "tol_evolution.bag.recorder", "tol_evolution.bag.reader",
-    "tol_evolution.cli.experiment", "tol_evolution.cli.describe",
+    "tol_evolution.cli.terminal", "tol_evolution.cli.experiment", "tol_evolution.cli.describe",
     "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",
     "tol_analysis.figures", "tol_analysis.report", "tol_analysis.analyze",
     "tol_tracking.aruco", "tol_tracking.images", "tol_tracking.marker_image",
 )
-# Read bags without the generated message package (the schema is in the bag).
+# Read bags without the generated message package (the schema is in the bag); and the
+# helpers below the nodes (limits, parameters, request checks, PCA9685 counts, terminal) need
+# no messages either.
 NO_MESSAGE_PACKAGE = (
+    "tol_controller.limits", "tol_controller.parameters", "tol_sim.requests",
+    "tol_hardware.pca9685", "tol_evolution.cli.terminal",
     "tol_sim.outcome", "tol_evolution.results.scores", "tol_evolution.run.evolution",
     "tol_evolution.bag.records", "tol_evolution.bag.reader",
     "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",
