@@ -133,7 +133,7 @@ def test_resolved_settings_hold_every_field():
     cfg = load_config("paper")
     assert set(cfg.physics) == set(PhysicsSettings.__dataclass_fields__)
     assert set(cfg.controller) == set(ControllerSettings.__dataclass_fields__)
-    assert set(cfg.fitness) == {"omega", "epsilon", "min_progress"}
+    assert set(cfg.fitness) == {"omega", "epsilon", "min_progress", "aggregate"}
 
 
 def test_config_to_dict_is_json_and_loads_back_equal():

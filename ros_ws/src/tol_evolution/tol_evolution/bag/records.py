@@ -103,7 +103,8 @@ def score_from_record(t: Any) -> TrialScore:
     return TrialScore(int(t.robot_id), int(t.generation), str(t.phase), int(t.iteration),
                       int(t.candidate), int(t.target_index), float(t.target_direction),
                       np.asarray(t.weights, dtype=float), outcome_from_result(t.result),
-                      t.beta, t.alpha, t.theta, t.gamma, t.fitness)
+                      t.beta, t.alpha, t.theta, t.gamma, t.fitness,
+                      float(t.result.path_length))
 
 
 # -- individuals, generations, events ------------------------------------------------------

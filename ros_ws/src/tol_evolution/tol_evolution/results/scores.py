@@ -32,7 +32,11 @@ def trial_key(robot_id: int, iteration: int, candidate: int, target_index: int) 
 
 @dataclass
 class TrialScore:
-    """One recorded trial: the key, the brain, the outcome and its equation-8 terms."""
+    """One recorded trial: the key, the brain, the outcome and its equation-8 terms.
+
+    ``path_length`` is equation 8's L, the length of the whole path (a /trials record keeps it
+    as result.path_length, whatever part of the path it keeps): the signed aggregate reads it
+    (run/fitness.py), and a resumed run must read the same value as the run it continues."""
 
     robot_id: int
     generation: int
@@ -48,6 +52,7 @@ class TrialScore:
     theta: float = 0.0
     gamma: float = 0.0
     fitness: float = 0.0
+    path_length: float = 0.0    # equation 8's L (see above)
 
     @property
     def key(self) -> TrialKey:

@@ -6,6 +6,10 @@ Evolution Only (the inherited brain), 1 + iterations batches with RevDEknn learn
 (``learning_batches``). It returns a RobotResult. The Scheduler (run/scheduler.py) drives many
 such tasks at once; nothing here runs a simulation, imports pybullet or rclpy.
 
+A brain's fitness combines its trials toward the targets in one place, ``brain_fitness``, by
+the configured aggregate (FitnessParams.aggregate: the paper's mean by default; run/fitness.py):
+RevDEknn is told it, and the robot's fitness -- what selection ranks -- is its best brain's.
+
 What it produces -- trial keys, TrialScores, RobotResults -- is defined a layer below, in
 results/scores.py, so the bag records them without importing the run.
 """
@@ -22,7 +26,13 @@ import numpy as np
 from tol_controller.body import Body
 from tol_controller.brain import Brain
 from tol_evolution.results.scores import RobotResult, TrialKey, TrialScore, trial_key
-from tol_evolution.run.fitness import FitnessParams, score_path, target_point
+from tol_evolution.run.fitness import (
+    TARGET_TERMS,
+    FitnessParams,
+    aggregate_fitness,
+    score_path,
+    target_point,
+)
 from tol_sim.outcome import STATUS_INVALID, STATUS_OK, TrialOutcome
 
 
@@ -72,14 +82,20 @@ def score_batch(batch: Batch, outcomes: list[TrialOutcome],
             ts = score_path(out.path[:, 1:3], batch.directions[t], params)
             s.beta, s.alpha, s.theta, s.gamma, s.fitness = (ts.beta, ts.alpha, ts.theta,
                                                             ts.gamma, ts.fitness)
+            s.path_length = ts.path_length
+        else:
+            s.path_length = out.path_length     # as recorded (result.path_length)
         scores.append(s)
     return scores
 
 
-def brain_fitness(scores: list[TrialScore], n_brains: int, n_targets: int) -> np.ndarray:
-    """The robot-level fitness of each brain: the mean over the targets (the paper)."""
-    f = np.array([s.fitness for s in scores]).reshape(n_brains, n_targets)
-    return f.mean(axis=1)
+def brain_fitness(scores: list[TrialScore], n_brains: int, n_targets: int,
+                  params: FitnessParams = FitnessParams()) -> np.ndarray:
+    """The robot-level fitness of each brain (brain-major scores): its trials' per-target
+    terms combined by ``params.aggregate`` (the paper's mean over the targets by default)."""
+    terms = {name: np.array([getattr(s, name) for s in scores]).reshape(n_brains, n_targets)
+             for name in TARGET_TERMS}
+    return aggregate_fitness(terms, params)
 
 
 
@@ -88,9 +104,10 @@ RobotTask = Generator[Batch, list[TrialScore], RobotResult]
 def learning_batches(robot_id: int, generation: int, body: Body, weights0: np.ndarray,
                      learn: bool, optimizer_factory: Callable[[np.ndarray], Any],
                      targets: list[tuple[float, float]], directions: list[float],
-                     duration: float) -> RobotTask:
+                     duration: float, fitness: FitnessParams = FitnessParams()) -> RobotTask:
     """The assessment of one robot: its inherited brain alone (Evolution Only) or RevDEknn
-    starting from it (Evolution + Learning). Yields batches, receives their scores."""
+    starting from it (Evolution + Learning). Yields batches, receives their scores; each
+    brain's fitness is ``brain_fitness`` under ``fitness.aggregate``."""
     n_t = len(targets)
 
     def batch(iteration: int, weights: Iterable[np.ndarray]) -> Batch:
@@ -100,7 +117,7 @@ def learning_batches(robot_id: int, generation: int, body: Body, weights0: np.nd
 
     if not learn:
         scores = yield batch(0, [weights0])
-        f = float(brain_fitness(scores, 1, n_t)[0])
+        f = float(brain_fitness(scores, 1, n_t, fitness)[0])
         return RobotResult(f, f, weights0, weights0, 1, n_t, _failure(scores))
     opt = optimizer_factory(weights0)
     iteration = 0
@@ -110,11 +127,13 @@ def learning_batches(robot_id: int, generation: int, body: Body, weights0: np.nd
         scores = yield batch(iteration, list(xs))
         assessments += len(xs)
         failure = _failure(scores)
+        f = brain_fitness(scores, len(xs), n_t, fitness)
         if failure and iteration == 0:
-            # A body that cannot be simulated learns nothing: fitness 0, reason recorded.
-            return RobotResult(0.0, 0.0, weights0, weights0, assessments, assessments * n_t,
-                               failure)
-        opt.tell(brain_fitness(scores, len(xs), n_t))
+            # A body that cannot be simulated learns nothing: the inherited brain's fitness
+            # from trials that did not run (0 under the paper's mean), reason recorded.
+            return RobotResult(float(f[0]), float(f[0]), weights0, weights0, assessments,
+                               assessments * n_t, failure)
+        opt.tell(f)
         iteration += 1
     return RobotResult(float(opt.inherited_f), float(opt.best_f), weights0,
                        np.asarray(opt.best_x, dtype=float), assessments, assessments * n_t)

@@ -336,7 +336,7 @@ class EvolutionRun:
                 c.id, c.generation, body, w0, self.learn,
                 lambda x0, cid=c.id: RevDEkNN(x0, rng_for(self.seed, cid, _RNG_LEARN),
                                               self.revde),
-                self.targets, self.directions, self.cfg.trial.duration)
+                self.targets, self.directions, self.cfg.trial.duration, self.fitness)
         return bodies, tasks
 
     def _generation(self, ea: MuPlusLambda, scheduler: Scheduler, writer: BagWriter) -> None:

@@ -18,17 +18,33 @@ with sign = -1 when theta >= pi/2; with theta in [0, pi] the cosine is already n
 so taken literally beta would be positive when walking away. The text says beta should be
 negative in that case, so the plain projection gamma cos(theta) is used. And with no
 displacement (gamma = 0) the direction is undefined: theta = beta = alpha = 0 and F = 0.
+
+A robot's fitness combines its trials toward the targets by ``FitnessParams.aggregate``
+(config ``fitness.aggregate``; ``aggregate_fitness``), from the per-target terms a trial
+records (TARGET_TERMS: F, beta, theta, alpha and the path length L), so a recorded run can be
+re-scored under another aggregate without simulating again:
+
+    mean    the mean of F over the targets: the paper's (and the authors' code), the default
+    min     the smallest F: the worst target decides
+    signed  the mean over the targets of S = F if beta >= min_progress, else
+            G + (beta - min_progress), G being equation 8's expression without its floor,
+            |beta| / (L + eps) * (beta / (theta + 1) - omega * alpha)
+
+S is continuous (both branches are G at beta = min_progress), equals F whenever beta >=
+min_progress (so signed equals mean when every target's beta does), and counts progress away
+from a target against the robot: for beta < 0, G <= 0 and S <= beta - min_progress
+(docs/decisions.md, "Fitness").
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from tol_controller.checks import require_number
+from tol_controller.checks import require_choice, require_number
 from tol_sim.outcome import path_length as polyline_length
 
 TARGET_DIRECTIONS_DEG: tuple[float, float, float] = (0.0, 120.0, 240.0)
@@ -36,7 +52,12 @@ TARGET_DIRECTIONS_RAD: tuple[float, ...] = tuple(math.radians(d) for d in TARGET
 TARGET_DISTANCE: float = 10.0
 # Column layout of a path sample array, as in tol_msgs/PathSample: t, x, y, heading.
 SAMPLE_COLUMNS: tuple[str, str, str, str] = ("t", "x", "y", "heading")
-
+# How a robot's fitness combines its targets (see the module docstring); "mean" is the paper's.
+AGGREGATES: tuple[str, ...] = ("mean", "min", "signed")
+PAPER_AGGREGATE = "mean"
+# The per-target terms aggregate_fitness reads, named as TrialScore's fields (a /trials
+# record holds them too: the path length as result.path_length).
+TARGET_TERMS: tuple[str, ...] = ("fitness", "beta", "theta", "alpha", "path_length")
 
 
 @dataclass(frozen=True)
@@ -47,14 +68,17 @@ class FitnessParams:
     epsilon: added to the path length so a motionless robot does not divide by zero (1e-10).
     min_progress: metres along the target direction below which F is 0, so passive robots
         cannot take over the population (paper text: 0.10; the authors' code used 0.01).
+    aggregate: how a robot's fitness combines its targets, one of AGGREGATES (paper: mean).
     """
 
     omega: float = 0.01
     epsilon: float = 1e-10
     min_progress: float = 0.10
+    aggregate: str = PAPER_AGGREGATE
 
     def __post_init__(self) -> None:
-        """Validate the fields: all finite, omega >= 0, epsilon > 0."""
+        """Validate the fields: all finite, omega >= 0, epsilon > 0, a known aggregate."""
+        require_choice("aggregate", self.aggregate, AGGREGATES)
         object.__setattr__(self, "omega", require_number("omega", self.omega, 0))
         object.__setattr__(self, "epsilon", require_number("epsilon", self.epsilon, 0,
                                                            strict=True))
@@ -163,6 +187,42 @@ def mean_fitness(scores: Sequence[TargetScore]) -> float:
     if len(scores) == 0:
         raise ValueError("scores must hold at least one TargetScore, got none")
     return float(np.mean([score.fitness for score in scores]))
+
+
+def equation8(beta: np.ndarray, theta: np.ndarray, alpha: np.ndarray,
+              path_length: np.ndarray, params: FitnessParams = FitnessParams()) -> np.ndarray:
+    """Equation 8's expression without its floor at min_progress, elementwise:
+    |beta| / (L + eps) * (beta / (theta + 1) - omega * alpha)."""
+    beta = np.asarray(beta, dtype=float)
+    return (np.abs(beta) / (np.asarray(path_length, dtype=float) + params.epsilon)
+            * (beta / (np.asarray(theta, dtype=float) + 1.0)
+               - params.omega * np.asarray(alpha, dtype=float)))
+
+
+def signed_target_fitness(terms: Mapping[str, Sequence | np.ndarray],
+                          params: FitnessParams = FitnessParams()) -> np.ndarray:
+    """The signed aggregate's value S per target (module docstring): the recorded F where
+    beta >= min_progress, equation8 + (beta - min_progress) below it."""
+    beta = np.asarray(terms["beta"], dtype=float)
+    below = equation8(beta, terms["theta"], terms["alpha"], terms["path_length"], params)
+    return np.where(beta >= params.min_progress, np.asarray(terms["fitness"], dtype=float),
+                    below + (beta - params.min_progress))
+
+
+def aggregate_fitness(terms: Mapping[str, Sequence | np.ndarray],
+                      params: FitnessParams = FitnessParams()) -> np.ndarray:
+    """Robot-level fitness from per-target terms (TARGET_TERMS, each shaped (..., targets):
+    one row per brain) under ``params.aggregate``; returns shape (...). ``mean`` and ``min``
+    read only F; ``signed`` reads every term."""
+    f = np.asarray(terms["fitness"], dtype=float)
+    if f.ndim == 0 or f.shape[-1] == 0:
+        raise ValueError(f"fitness: must hold one value per target on its last axis, got "
+                         f"shape {f.shape}")
+    if params.aggregate == "mean":
+        return f.mean(axis=-1)
+    if params.aggregate == "min":
+        return f.min(axis=-1)
+    return signed_target_fitness(terms, params).mean(axis=-1)
 
 
 def displacement_velocity(xy: np.ndarray | Sequence[Sequence[float]], duration: float) -> float:

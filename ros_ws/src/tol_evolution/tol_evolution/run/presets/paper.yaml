@@ -50,6 +50,10 @@ fitness:                 # tol_evolution.run.fitness.FitnessParams, equation 8
   omega: 0.01
   epsilon: 1.0e-10
   min_progress: 0.10
+  # How a robot's fitness combines its three targets: mean (the paper's and the authors'), min
+  # (the worst target decides) or signed (the mean, progress away from a target counted against
+  # it; docs/decisions.md, "Fitness"). Learning and selection both use it.
+  aggregate: mean
 genome:
   max_modules: 10        # including the core
   choose: highest        # the highest CPPN output wins (the authors' code: lowest)
