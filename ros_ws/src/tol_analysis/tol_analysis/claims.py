@@ -114,10 +114,14 @@ def _scale(groups: dict[str, list[RunData]]) -> str:
     brains = le.get("population", 0) * (1 + le.get("iterations", 0))
     counts = ", ".join(f"{len(used_runs(groups[m]))} {SHORT_LABELS[m]}"
                        for m in ordered_modes(groups))
+    scored = sorted({r.scored_by for r in runs})
+    fitness = ("" if scored == ["mean"] else
+               f", fitness aggregate {' and '.join(scored)}"
+               + (" (re-scored)" if any(r.rescored for r in runs) else ""))
     return (f"{counts} runs; mu = {ev.get('population')}, lambda = {ev.get('offspring')}, "
             f"{ev.get('generations')} generations, {brains} brains learned per robot, "
-            f"{fmt(tr.get('duration'))} s trials (paper: 10 + 10 runs; mu = 100, lambda = 50, "
-            f"30 generations, 110 brains, 50 s)")
+            f"{fmt(tr.get('duration'))} s trials{fitness} (paper: 10 + 10 runs; mu = 100, "
+            f"lambda = 50, 30 generations, 110 brains, 50 s{'' if not fitness else ', mean'})")
 
 
 def _holds(value: bool | None) -> str:

@@ -2,13 +2,15 @@
 
     path = write_report(groups, figures, research_questions(groups), Path("results"))
 
-The markdown has the data (runs per method, partial runs flagged), one section per research
-question (verdict, statistics table, the figures that show it with the numbers behind them), a
-list of every figure with its paper label, and the configuration recorded in the runs. Figures
-are objects with ``key, paper_label, title, caption, files, numbers`` (figures.Figure); one goes
-to the question its optional ``question`` attribute names ("rq1".."rq3"), else by keywords in
-its key, label and title, else to "Other figures". Output depends only on the inputs: no clock,
-runs and settings sorted, figures in the order given, so the same inputs give the same bytes.
+The markdown has a note, right under the title, when the fitness is not the paper's (another
+aggregate, or re-scored: ``stats["fitness"]``, tol_analysis.rescore.scoring), the data (runs
+per method, partial runs flagged), one section per research question (verdict, statistics
+table, the figures that show it with the numbers behind them), a list of every figure with its
+paper label, and the configuration recorded in the runs. Figures are objects with ``key,
+paper_label, title, caption, files, numbers`` (figures.Figure); one goes to the question its
+optional ``question`` attribute names ("rq1".."rq3"), else by keywords in its key, label and
+title, else to "Other figures". Output depends only on the inputs: no clock, runs and
+settings sorted, figures in the order given, so the same inputs give the same bytes.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from tol_analysis.rescore import AGGREGATE_WORDS, scoring_note
 from tol_analysis.runs import DESCRIPTORS, MODE_LABELS, RunData
 from tol_analysis.stat_tools import EL, EO, fmt, jsonable, ordered_modes
 from tol_analysis.stat_tools import SHORT_LABELS as SHORT
@@ -323,11 +326,24 @@ def claims_section(stats: dict) -> list[str]:
             for m, v in steerable.items())
         out += [f"Robots built with hinges on both sides of the forward axis (only those can be "
                 f"steered toward targets on either side): {counts}.", ""]
-    out += _why_not_steering([b for b in bests if b["mode"] == EL])
+    scored = stats.get("fitness", {}).get("scored_by", ["mean"])
+    out += _why_not_steering([b for b in bests if b["mode"] == EL], scored)
     return out
 
 
-def _why_not_steering(el_best: list[dict]) -> list[str]:
+def _why_fitness(scored: list[str]) -> str:
+    """Why a robot that does not steer can still be the fittest, under these aggregates."""
+    if scored != ["mean"]:
+        named = "; ".join(f"`{a}`: {AGGREGATE_WORDS.get(a, a)}" for a in scored)
+        return (f"Their fitness is not the paper's mean but {named}, so a robot that walks "
+                f"far toward one target does not outrank one that steers by that alone; what "
+                f"it comes to is in the table above.")
+    return ("The paper's fitness (equation 8) is the mean over the targets with 0 for a target "
+            "the robot does not progress toward by min_progress, so a robot that walks far "
+            "toward one target can outrank one that steers toward all three.")
+
+
+def _why_not_steering(el_best: list[dict], scored: list[str] | None = None) -> list[str]:
     """What this run's best Evolution + Learning robots that do not steer have in common: a
     body the policy cannot turn both ways, a fitness from some targets only."""
     missing = [b for b in el_best if not b["steers"]]
@@ -340,10 +356,8 @@ def _why_not_steering(el_best: list[dict]) -> list[str]:
             f"{'has' if one_sided == 1 else 'have'} hinges on at most one side of the forward "
             f"axis (the policy can turn such a body one way at most; with none at all it "
             f"walks one path whatever the target) and {partial} "
-            f"{'scores' if partial == 1 else 'score'} on fewer than all targets. The "
-            f"paper's fitness (equation 8) is the mean over the targets with 0 for a target "
-            f"the robot does not progress toward by min_progress, so a robot that walks far "
-            f"toward one target can outrank one that steers toward all three. "
+            f"{'scores' if partial == 1 else 'score'} on fewer than all targets. "
+            f"{_why_fitness(scored or ['mean'])} "
             f"docs/analysis.md measures both at larger scale (\"Why the main job's robots do "
             f"not steer\": at small scale evolution rarely builds a body the policy can turn; "
             f"\"Twice the generations\": at 12 generations instead of 6 the best robot of "
@@ -480,6 +494,9 @@ def render(groups: dict[str, list[RunData]], figures: list, stats: dict, out_dir
         by_q.setdefault(question_of(fig), []).append(fig)
     labels = ", ".join(f"{SHORT[m]} = {MODE_LABELS[m]}" for m in MODES)
     out = [f"# {title}", ""]
+    note = scoring_note(stats["fitness"]) if "fitness" in stats else ""
+    if note:
+        out += [f"> {note}", ""]
     if generated:
         out += [f"Generated {generated}.", ""]
     out += ["Reimplementation of Luo et al., \"The Effects of Learning in Morphologically "

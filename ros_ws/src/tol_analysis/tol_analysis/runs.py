@@ -7,8 +7,10 @@
 
 Everything the figures and the report need is computed here once, in plain numpy: per
 generation the population's fitness, descriptors, learning delta and displacement velocity;
-per robot its best brain's trials (paths toward each target). A run that stopped early
-(partial bag, fewer generations than configured) is loaded as far as it goes and says so.
+per robot its best brain's trials (paths toward each target) and the per-target terms of its
+inherited and best brains' trials (what re-scoring under another fitness aggregate reads:
+tol_analysis.rescore). A run that stopped early (partial bag, fewer generations than
+configured) is loaded as far as it goes and says so.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from tol_controller.body import Body
 from tol_evolution.bag.reader import read_run
 from tol_evolution.bag.recorder import BagError, bag_files
 from tol_evolution.bag.records import body_from_record, body_record_of
-from tol_evolution.run.fitness import displacement_velocity
+from tol_evolution.run.fitness import PAPER_AGGREGATE, TARGET_TERMS, displacement_velocity
 from tol_sim.outcome import path_array
 
 MODE_LABELS = {"evolution_only": "Evolution Only", "evolution_learning": "Evolution + Learning"}
@@ -52,6 +54,11 @@ class Robot:
     # The trials of the brain whose fitness counts (best learned / inherited), per target:
     # (direction in radians, path array of rows t, x, y, heading).
     best_trials: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    # The recorded per-target terms (run.fitness.TARGET_TERMS: name -> one value per target,
+    # in target order) of the inherited brain's trials and of the best brain's: None when
+    # the trials are not recorded (hand-made data).
+    inherited_terms: dict[str, list[float]] | None = None
+    best_terms: dict[str, list[float]] | None = None
 
     @property
     def fitness(self) -> float:
@@ -91,6 +98,19 @@ class RunData:
     partial: bool
     events: list[str]
     versions: dict[str, str] = field(default_factory=dict)
+    # The aggregate the fitness numbers were re-scored under (tol_analysis.rescore); '' when
+    # they are as recorded, i.e. under the run's own ``aggregate``.
+    rescored: str = ""
+
+    @property
+    def aggregate(self) -> str:
+        """The fitness aggregate the run selected and learned with (its config's)."""
+        return str(self.config.get("fitness", {}).get("aggregate", PAPER_AGGREGATE))
+
+    @property
+    def scored_by(self) -> str:
+        """The aggregate of the fitness numbers held here: re-scored or the run's own."""
+        return self.rescored or self.aggregate
 
     @property
     def label(self) -> str:
@@ -164,6 +184,45 @@ def find_run_dirs(paths: Iterable[str | Path]) -> list[Path]:
     return found
 
 
+def target_terms(trials: list[Any]) -> dict[str, list[float]]:
+    """TARGET_TERMS of one brain's /trials records, in target order (the path length is the
+    record's result.path_length: the whole path's, however much of it the record keeps)."""
+    rows = sorted(trials, key=lambda t: int(t.target_index))
+    terms = {k: [float(getattr(t, k)) for t in rows] for k in TARGET_TERMS if k != "path_length"}
+    terms["path_length"] = [float(t.result.path_length) for t in rows]
+    return terms
+
+
+def _brain_trials(rec: Any) -> tuple[dict[int, list], dict[int, list]]:
+    """Per robot id, the /trials records of its inherited brain and of its best brain (the
+    first assessment of its best_weights: the same weights may be assessed twice, e.g. a
+    clipped perturbation, with the same results)."""
+    best_w = {int(i.id): tuple(i.best_weights) for i in rec.individuals}
+    inherited: dict[int, list] = {}
+    best: dict[int, dict[tuple, list]] = {}
+    for t in rec.trials:
+        rid = int(t.robot_id)
+        if rid not in best_w:
+            continue
+        if t.phase == "inherited":
+            inherited.setdefault(rid, []).append(t)
+        if tuple(t.weights) == best_w[rid]:
+            best.setdefault(rid, {}).setdefault((t.iteration, t.candidate), []).append(t)
+    return inherited, {rid: groups[min(groups)] for rid, groups in best.items()}
+
+
+def _robot(i: Any, inherited: list, best: list) -> Robot:
+    """The Robot of a decoded /individuals record and its brains' trials."""
+    rows = sorted(best, key=lambda t: int(t.target_index))
+    return Robot(
+        int(i.id), int(i.generation), tuple(int(p) for p in i.parents),
+        float(i.inherited_fitness), float(i.learned_fitness), float(i.learning_delta),
+        int(i.assessments), dict(zip(i.descriptor_names, map(float, i.descriptor_values))),
+        body_record_of(i.body), i.failure,
+        [(float(t.target_direction), path_array(t.result.path)) for t in rows],
+        target_terms(inherited) if inherited else None, target_terms(best) if best else None)
+
+
 def load_run(path: str | Path) -> RunData:
     rec = read_run(path)
     meta = rec.config or {}
@@ -172,27 +231,9 @@ def load_run(path: str | Path) -> RunData:
         meta = json.loads(run_file.read_text())
     mode, seed = meta.get("mode", "unknown"), int(meta.get("seed", -1))
     config = meta.get("config", {})
-    best_w = {int(i.id): tuple(i.best_weights) for i in rec.individuals}
-    trials: dict[int, dict[tuple, list[tuple[int, float, np.ndarray]]]] = {}
-    for t in rec.trials:
-        rid = int(t.robot_id)
-        if rid not in best_w or tuple(t.weights) != best_w[rid]:
-            continue
-        path_arr = path_array(t.result.path)
-        trials.setdefault(rid, {}).setdefault((t.iteration, t.candidate), []).append(
-            (int(t.target_index), float(t.target_direction), path_arr))
-    robots = {}
-    for i in rec.individuals:
-        rid = int(i.id)
-        groups = trials.get(rid, {})
-        # The same weights may be assessed twice (a clipped perturbation); take the first.
-        first = groups[min(groups)] if groups else []
-        robots[rid] = Robot(
-            rid, int(i.generation), tuple(int(p) for p in i.parents),
-            float(i.inherited_fitness), float(i.learned_fitness), float(i.learning_delta),
-            int(i.assessments), dict(zip(i.descriptor_names, map(float, i.descriptor_values))),
-            body_record_of(i.body),
-            i.failure, [(d, p) for _, d, p in sorted(first, key=lambda x: x[0])])
+    inherited, best = _brain_trials(rec)
+    robots = {int(i.id): _robot(i, inherited.get(int(i.id), []), best.get(int(i.id), []))
+              for i in rec.individuals}
     gens = [Generation(int(g.generation), [int(x) for x in g.population], float(g.mean_fitness),
                        float(g.max_fitness), int(g.robots_built), int(g.evaluations),
                        int(g.trials)) for g in rec.generations]
