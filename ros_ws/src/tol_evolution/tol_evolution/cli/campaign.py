@@ -5,6 +5,8 @@
         --repetitions 10 --workers 0 --discover --min-workers 64 \\
         --out runs/paper                                            # workers on other hosts
     ros2 run tol_evolution campaign ... --out runs/c1               # again: resumes
+    ros2 run tol_evolution campaign --methods evolution_learning \\
+        --aggregates mean min signed --out runs/ablation            # one run per aggregate
 
 Every run (``OUT/<method>-seed<k>``, seeds 1..N) runs at once over the shared workers, so none
 sits idle while one run is short of work (tol_evolution.run.campaign). One progress line for
@@ -35,9 +37,10 @@ from tol_evolution.cli.experiment import (
     split_ros_args,
 )
 from tol_evolution.cli.terminal import command, write_summary
-from tol_evolution.run.campaign import Campaign
+from tol_evolution.run.campaign import Campaign, aggregate_variants
 from tol_evolution.run.config import MODES, ConfigError, load_config
 from tol_evolution.run.evolution import SUMMARY_FILE, RunError
+from tol_evolution.run.fitness import AGGREGATES
 
 # Seeds per method one campaign runs (all of them at once, each with its bag open).
 MAX_REPETITIONS = 100
@@ -49,6 +52,9 @@ def parser(prog: str = "campaign") -> argparse.ArgumentParser:
     ap.add_argument("--methods", nargs="+", default=list(MODES), choices=list(MODES),
                     help="methods to run (default: both)")
     ap.add_argument("--repetitions", type=int, default=5, help="seeds per method (5)")
+    ap.add_argument("--aggregates", nargs="+", default=None, choices=list(AGGREGATES),
+                    help="run every method and seed once per fitness aggregate "
+                         "(fitness.aggregate; default: the config's own)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                     help="sim_node workers to start here (default: one per core; 0: only "
                          "discovered ones)")
@@ -98,11 +104,14 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
     out = args.out or Path("runs") / datetime.now().strftime("%Y-%m-%dT%H-%M-%S")
     with command_errors(prog):
         campaign = Campaign(cfg, args.methods, args.repetitions, out, None,
-                            log=lambda line: print(line, flush=True))
+                            log=lambda line: print(line, flush=True),
+                            variants=aggregate_variants(cfg, args.aggregates))
         workers = "in this process" if args.in_process else (
             f"{args.workers} workers" + (" + discovered ones" if args.discover else ""))
         print(f"{prog}: preset {cfg.name}, {args.repetitions} repetitions of "
-              f"{', '.join(args.methods)} ({len(campaign.runs)} runs at once, at most "
+              f"{', '.join(args.methods)}"
+              + (f" x aggregates {', '.join(args.aggregates)}" if args.aggregates else "")
+              + f" ({len(campaign.runs)} runs at once, at most "
               f"{campaign.trials_total} trials), {workers}, into {out}", flush=True)
         started = time.monotonic()
         if args.in_process:

@@ -3,22 +3,41 @@
     ./scripts/run                                  # quick preset, 5 repetitions, all cores
     ./scripts/run --preset paper --repetitions 10 --out runs/paper
     ./scripts/run --out runs/2026-12-13T01-00      # continue an interrupted main job
+    ./scripts/run ablation [--repetitions 5 --out runs/ablation ...]   # the fitness ablation
 
 It is the campaign (tol_evolution.cli.campaign) with the main job's defaults: every run of
 Evolution Only and Evolution + Learning at once over one pool of sim_node workers (one per
 core), then tol_analysis's `analyze`; it prints where the report is. Given the same --out, an
 interrupted main job continues where it stopped.
+
+``ablation`` (issue 25) is the campaign with the ablation's defaults: Evolution + Learning
+only, once per fitness aggregate (mean, the paper's; min; signed: docs/decisions.md,
+"Fitness"), 5 seeds each, all at once over the one pool (``OUT/<aggregate>-evolution_learning-
+seed<k>``), then the analysis, whose report compares the aggregates side by side (one report
+per aggregate beside it). Every campaign option applies (--preset, --repetitions, --out,
+--workers, ...); an option given replaces the default.
 """
 
 from __future__ import annotations
 
+import sys
+
 from tol_evolution.cli import campaign
 from tol_evolution.cli.terminal import command
+from tol_evolution.run.fitness import AGGREGATES
+
+ABLATION = "ablation"
+ABLATION_DEFAULTS: tuple[str, ...] = ("--methods", "evolution_learning",
+                                      "--aggregates", *AGGREGATES)
 
 
 @command
 def main(argv: list[str] | None = None) -> None:
-    campaign.main(argv, prog="main_job")
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args[:1] == [ABLATION]:
+        campaign.main([*ABLATION_DEFAULTS, *args[1:]], prog=ABLATION)
+    else:
+        campaign.main(args, prog="main_job")
 
 
 if __name__ == "__main__":

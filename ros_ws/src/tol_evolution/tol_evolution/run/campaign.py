@@ -16,6 +16,12 @@ The campaign directory holds ``campaign.json`` (methods, repetitions, the resolv
 the run directories and, once a command has run it to its end, ``summary.json``; running the
 same campaign into it again resumes every run (a finished one replays from its bag in
 seconds), so a campaign killed at any moment continues where it stopped.
+
+Variants (``variants={"min": cfg_min, ...}``, e.g. one config per fitness aggregate: the
+ablation of ``main_job ablation``): every (variant, method, seed) run, each with its variant's
+config, in ``OUT/<variant>-<method>-seed<k>``, all at once over the one pool. The variants may
+differ in anything but what the workers run -- physics, controller, trials -- which must be
+the campaign config's (one pool runs one world); campaign.json records each variant's config.
 Threads, not processes: the work is in the workers; the runs' own work (decoding genomes,
 scoring, recording) is small next to the trials (measured: ``scripts/bench --scheduler``).
 """
@@ -24,10 +30,11 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +42,8 @@ from typing import Any
 from tol_evolution.run.config import (
     ExperimentConfig,
     config_to_dict,
+    load_config,
+    same_config,
     same_run_file,
     validate_mode,
 )
@@ -42,10 +51,31 @@ from tol_evolution.run.evolution import SUMMARY_FILE, EvolutionRun, RunError
 from tol_evolution.run.scheduler import Finished, TrialBackend
 
 CAMPAIGN_FILE = "campaign.json"
+# What the workers run: every variant of a campaign must have the campaign config's.
+WORKER_SECTIONS: tuple[str, ...] = ("physics", "controller", "trial")
 
 
-def run_name(mode: str, seed: int) -> str:
-    return f"{mode}-seed{seed}"
+def run_name(mode: str, seed: int, variant: str = "") -> str:
+    return f"{variant}-{mode}-seed{seed}" if variant else f"{mode}-seed{seed}"
+
+
+def checked_variants(config: ExperimentConfig, variants: Mapping[str, ExperimentConfig] | None
+                     ) -> dict[str, ExperimentConfig]:
+    """The variants of a campaign, each checked to run on the campaign config's workers; a
+    RunError names the variant and the section that differs, or a name that is no directory
+    name."""
+    out = dict(variants or {})
+    base = config_to_dict(config)
+    for name, cfg in out.items():
+        if not (isinstance(name, str) and re.fullmatch(r"[A-Za-z0-9_.]+", name)):
+            raise RunError(f"variant name {name!r}: must be letters, digits, '_' or '.' (it "
+                           f"names run directories)")
+        apart = [k for k in WORKER_SECTIONS if config_to_dict(cfg)[k] != base[k]]
+        if apart:
+            raise RunError(f"variant {name}: {', '.join(apart)} differ from the campaign's "
+                           f"config; one pool of workers runs one world: run it as another "
+                           f"campaign")
+    return out
 
 
 class SharedBackend:
@@ -150,11 +180,20 @@ class _View:
         return done
 
 
+def aggregate_variants(config: ExperimentConfig, aggregates: list[str] | None
+                       ) -> dict[str, ExperimentConfig]:
+    """One variant of ``config`` per fitness aggregate (fitness.aggregate), named by it; none
+    for no aggregates (the config's own)."""
+    tree = config_to_dict(config)
+    return {a: load_config(tree, {"fitness": {"aggregate": a}}) for a in aggregates or ()}
+
+
 @dataclass
 class RunState:
     mode: str
     seed: int
     out: Path
+    cfg: ExperimentConfig
     run: EvolutionRun | None = None
     summary: dict[str, Any] | None = None
     error: str = ""
@@ -162,13 +201,15 @@ class RunState:
 
 
 class Campaign:
-    """Every (mode, seed 1..repetitions) run of ``config`` at once over ``backend``; see the
-    module docstring. ``log`` gets one progress line about every ``progress_every`` s and the
-    runs' events (worker failures, resumes, repairs), prefixed with the run's name."""
+    """Every (mode, seed 1..repetitions) run of ``config`` -- or of each of ``variants`` --
+    at once over ``backend``; see the module docstring. ``log`` gets one progress line about
+    every ``progress_every`` s and the runs' events (worker failures, resumes, repairs),
+    prefixed with the run's name."""
 
     def __init__(self, config: ExperimentConfig, modes: list[str], repetitions: int,
                  out_dir: str | Path, backend: TrialBackend, log: Callable[[str], None] = print,
-                 progress_every: float = 10.0, brains_per_request: int = 1) -> None:
+                 progress_every: float = 10.0, brains_per_request: int = 1,
+                 variants: Mapping[str, ExperimentConfig] | None = None) -> None:
         if not modes:
             raise RunError("a campaign needs at least one method")
         for m in modes:
@@ -182,11 +223,28 @@ class Campaign:
         self.backend, self.log = backend, log
         self.progress_every = progress_every
         self.brains_per_request = brains_per_request
-        self.info = {"methods": self.modes, "repetitions": repetitions,
-                     "config": config_to_dict(config)}
-        self.runs = [RunState(m, seed, self.out / run_name(m, seed))
-                     for seed in range(1, repetitions + 1) for m in self.modes]
-        self.trials_total = sum(config.trials_per_run(r.mode) for r in self.runs)
+        self.variants = checked_variants(config, variants)
+        self.info: dict[str, Any] = {"methods": self.modes, "repetitions": repetitions,
+                                     "config": config_to_dict(config)}
+        if self.variants:
+            self.info["variants"] = {k: config_to_dict(c) for k, c in self.variants.items()}
+        arms = self.variants or {"": config}
+        self.runs = [RunState(m, seed, self.out / run_name(m, seed, v), cfg)
+                     for seed in range(1, repetitions + 1) for v, cfg in arms.items()
+                     for m in self.modes]
+        self.trials_total = sum(r.cfg.trials_per_run(r.mode) for r in self.runs)
+
+    def _same_campaign(self, recorded: Any) -> bool:
+        """Whether a campaign.json read back is this campaign (variants' configs compared as
+        same_config does: a setting added since takes its default)."""
+        if not isinstance(recorded, Mapping):
+            return False
+        theirs = dict(recorded.get("variants") or {})
+        if sorted(theirs) != sorted(self.variants) or not all(
+                same_config(theirs[k], c) for k, c in self.variants.items()):
+            return False
+        return same_run_file({k: v for k, v in recorded.items() if k != "variants"},
+                             {k: v for k, v in self.info.items() if k != "variants"}, self.cfg)
 
     def _prepare(self) -> None:
         """Create or check campaign.json: the same campaign resumes, another is refused."""
@@ -198,11 +256,11 @@ class Campaign:
                 recorded = json.loads(path.read_text())
             except ValueError as exc:
                 raise RunError(f"{path} is not JSON ({exc})") from None
-            if not same_run_file(recorded, self.info, self.cfg):
-                raise RunError(f"{self.out} holds another campaign (methods, repetitions or "
-                               f"config differ; see {path}): choose another --out")
+            if not self._same_campaign(recorded):
+                raise RunError(f"{self.out} holds another campaign (methods, repetitions, "
+                               f"config or variants differ; see {path}): choose another --out")
         elif self.out.is_dir() and any(self.out.iterdir()):
-            names = {run_name(r.mode, r.seed) for r in self.runs} | {
+            names = {r.out.name for r in self.runs} | {
                 "workers", "analysis", SUMMARY_FILE}
             others = sorted(p.name for p in self.out.iterdir() if p.name not in names)
             if others:
@@ -243,7 +301,7 @@ class Campaign:
         try:
             for r in self.runs:
                 resume = (r.out / "bag").is_dir()
-                r.run = EvolutionRun(self.cfg, r.mode, r.seed, r.out, None, resume,
+                r.run = EvolutionRun(r.cfg, r.mode, r.seed, r.out, None, resume,
                                      log=self._run_log(r),
                                      brains_per_request=self.brains_per_request)
                 r.run.lock()
@@ -266,8 +324,8 @@ class Campaign:
             for r in self.runs:
                 r.run.backend = shared.view()
             for r in self.runs:
-                r.thread = threading.Thread(target=self._thread, args=(r,),
-                                            name=run_name(r.mode, r.seed), daemon=True)
+                r.thread = threading.Thread(target=self._thread, args=(r,), name=r.out.name,
+                                            daemon=True)
                 r.thread.start()
             last = time.monotonic()
             while any(r.thread.is_alive() for r in self.runs):
@@ -281,15 +339,14 @@ class Campaign:
             self.release()
         failed = [r for r in self.runs if r.summary is None]
         if failed:
-            raise RunError("; ".join(f"{run_name(r.mode, r.seed)}: {r.error}"
-                                     for r in failed))
+            raise RunError("; ".join(f"{r.out.name}: {r.error}" for r in failed))
         self.log(self.progress_line(started))
         return {"out": str(self.out), "trials_total_max": self.trials_total,
                 "wall_time": time.monotonic() - started,
-                "runs": [{"name": run_name(r.mode, r.seed), **r.summary} for r in self.runs]}
+                "runs": [{"name": r.out.name, **r.summary} for r in self.runs]}
 
     def _run_log(self, r: RunState) -> Callable[[str], None]:
-        name = run_name(r.mode, r.seed)
+        name = r.out.name
 
         def log(line: str) -> None:
             # A run's own progress lines are folded into the campaign's; events pass through.
