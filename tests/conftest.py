@@ -25,6 +25,7 @@ def shares_a_module_fixture(path: str) -> bool:
                for node in ast.walk(tree))
 
 
+@pytest.hookimpl(optionalhook=True)   # a hook of pytest-xdist's: unknown with -p no:xdist
 def pytest_xdist_make_scheduler(config, log):
     """pytest-xdist (what scripts/test runs): a test file whose tests share a module-scoped
     fixture -- recorded runs, a reference experiment -- runs on one worker, so the fixture is
