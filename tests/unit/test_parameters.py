@@ -170,7 +170,8 @@ def test_sim_node_parameters():
                "gravity": 9.81, "start_heading": 90.0, "max_speed": 5.0, "max_height": 1.0}
     assert table(SimNodeSettings) == {
         "robot": ("lizard", "str"), **{k: (v, "number") for k, v in physics.items()},
-        "solver_iterations": (10, "int"), "control_rate": (8.0, "float"),
+        "solver_iterations": (10, "int"), "merge_collision_boxes": (False, "bool"),
+        "control_rate": (8.0, "float"),
         "integrator": ("rk4", "str"), "steering_exponent": (7.0, "float"),
         "real_time_factor": (1.0, "float"), "lockstep": (False, "bool"),
         "live": (True, "bool"), "publish_rate": (40.0, "float"), "markers": (True, "bool"),
