@@ -16,7 +16,7 @@ import argparse
 from dataclasses import dataclass
 from pathlib import Path
 
-from benchmarks.common import add_robots_option, example_robot, option
+from benchmarks.common import ROBOTS, example_robot, option
 from tol_controller.body import Body
 from tol_controller.brain import Brain
 from tol_evolution.bag.reader import read_run
@@ -66,7 +66,8 @@ def evolved(run_dirs: list[str], count: int) -> list[Robot]:
 
 
 def add_bodies_options(parser: argparse.ArgumentParser) -> None:
-    add_robots_option(parser)
+    parser.add_argument("--robots", nargs="*", default=list(ROBOTS), metavar="ROBOT",
+                        help="example robots (none: only the evolved bodies)")
     parser.add_argument("--runs", nargs="*", default=[], metavar="RUN_DIR",
                         help="recorded runs whose final populations give the evolved bodies")
     option(parser, "--evolved", 24, "evolved bodies at most (distinct, in run order)")
