@@ -28,7 +28,7 @@ SRC = Path(__file__).resolve().parents[2] / "ros_ws" / "src"
 NO_ROS_NO_PHYSICS = (
     "tol_controller.body", "tol_controller.brain", "tol_controller.cpg",
     "tol_controller.steering", "tol_controller.controller", "tol_controller.limits",
-    "tol_controller.parameters",
+    "tol_controller.parameters", "tol_controller.servo_model",
     "tol_sim.outcome", "tol_sim.requests",
     "tol_hardware.calibration", "tol_hardware.pca9685", "tol_hardware.servo",
     "tol_hardware.backends", "tol_hardware.calibrate",
@@ -44,11 +44,11 @@ NO_ROS_NO_PHYSICS = (
     "tol_tracking.aruco", "tol_tracking.images", "tol_tracking.marker_image",
 )
 # Read bags without the generated message package (the schema is in the bag); and the
-# helpers below the nodes (limits, parameters, request checks, PCA9685 counts, terminal) need
-# no messages either.
+# helpers below the nodes (limits, parameters, servo model, request checks, PCA9685 counts,
+# terminal) need no messages either.
 NO_MESSAGE_PACKAGE = (
-    "tol_controller.limits", "tol_controller.parameters", "tol_sim.requests",
-    "tol_hardware.pca9685", "tol_evolution.cli.terminal",
+    "tol_controller.limits", "tol_controller.parameters", "tol_controller.servo_model",
+    "tol_sim.requests", "tol_hardware.pca9685", "tol_evolution.cli.terminal",
     "tol_sim.outcome", "tol_evolution.results.scores", "tol_evolution.run.evolution",
     "tol_evolution.bag.records", "tol_evolution.bag.reader",
     "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",

@@ -20,10 +20,9 @@ from tol_controller.body import Body
 from tol_controller.checks import require_bool, require_int, require_number
 from tol_controller.geometry import Box, Link, layout, local_frame, quaternion
 from tol_controller.limits import JOINT_LIMIT, SERVO_MAX_EFFORT, SERVO_MAX_VELOCITY
+from tol_controller.servo_model import SERVO_GAIN, SERVO_RATE, FirstOrderServo
 from tol_controller.steering import yaw_from_quaternion
 
-# Servo stiffness (1/s): commanded joint velocity per radian of position error.
-SERVO_GAIN = 0.9 / 0.125
 # The robot's spawn heading (deg, counter-clockwise from world +x): the authors' robot faced
 # world +y, so the targets at world 0, 120, 240 deg begin at -90, +30, +150 deg from its front.
 START_HEADING_DEG = 90.0
@@ -43,9 +42,10 @@ class PhysicsSettings:
     # servo, velocity = servo_gain x (command - position), capped at max_velocity, torque <=
     # max_effort, time constant 1 / servo_gain (0.139 s) whatever the physics rate. 0.9 / 0.125
     # s is the authors' clamp(0.9 error, +-1) / 0.125 s (its 8 rad/s clamp lies above
-    # max_velocity). See ``World._servo_update`` and docs/physics.md.
+    # max_velocity). The model is tol_controller.servo_model's, which the physical driver runs
+    # too. See ``World._servo_update`` and docs/physics.md.
     servo_gain: float = SERVO_GAIN
-    servo_rate: float = 120.0            # Hz: updates of the servo model (whole physics steps)
+    servo_rate: float = SERVO_RATE       # Hz: updates of the servo model (whole physics steps)
     # Stiffness (1/s) with which the physics motor tracks the servo model's position; PyBullet
     # applies it per step, so World passes servo_tracking / physics_rate.
     servo_tracking: float = 120.0
@@ -225,16 +225,15 @@ class World:
         for li in range(-1, len(self._links) - 1):
             pb.changeDynamics(self.robot, li, lateralFriction=s.friction, physicsClientId=c)
         self._steps_per_servo = s.steps_per(1.0 / s.servo_rate, "the servo period")
-        self._servo_decay = 1.0 - math.exp(-s.servo_gain / s.servo_rate)
         n = len(self.joint_indices)
         # Per-call constants of _servo_update (the trial loop's hot path).
         self._servo_args = {"forces": [s.max_effort] * n,
                             "positionGains": [s.servo_tracking * s.dt] * n,
                             "velocityGains": [1.0] * n, "physicsClientId": c}
-        # The servo model's state and command as Python floats: _servo_update runs every servo
-        # period (half the physics steps at 240 Hz) on a handful of joints, where numpy's
-        # per-call overhead cost 15 % of a trial; float arithmetic gives the same IEEE results.
-        self._reference = [0.0] * n
+        # The servo model (tol_controller.servo_model, shared with the physical driver): its
+        # state and command are Python floats, see there why.
+        self._servo = FirstOrderServo(n, s.servo_gain, s.servo_rate, s.max_velocity,
+                                      s.joint_limit)
         self.set_joint_targets(np.zeros(n))
         self.steps = 0
 
@@ -325,12 +324,10 @@ class World:
     def set_joint_targets(self, positions: np.ndarray) -> None:
         """Commands (rad) for the servos, clamped to the joint limits; the servos move toward
         them from the next servo update on."""
-        s = self.settings
-        self._command = np.clip(np.nan_to_num(np.asarray(positions, dtype=float)),
-                                -s.joint_limit, s.joint_limit).tolist()
+        self._servo.command(positions)
 
     def _servo_update(self) -> None:
-        """One servo period T of the authors' first-order motor, rate-independent.
+        """One servo period T of the authors' first-order motor (tol_controller.servo_model).
 
         The servo model's position r moves toward the command u as dr/dt = k (u - r), k =
         servo_gain, solved exactly over T and capped at max_velocity; PyBullet's position motor
@@ -338,19 +335,14 @@ class World:
         Driving PyBullet's motor at the servo's own soft gain instead lets the constraint
         solver sag under load (0.13 rad at 240 Hz with 10 iterations, and more the coarser the
         step), which would make the servo depend on the physics rate."""
-        s = self.settings
         if not self.joint_indices:
             return
-        period = 1.0 / s.servo_rate
-        cap = s.max_velocity * period
-        decay = self._servo_decay
-        reference, middle, velocity = self._reference, [], []
-        for i, (u, r) in enumerate(zip(self._command, reference)):
-            delta = min(max((u - r) * decay, -cap), cap)
-            # r over the period is a ramp: track its midpoint, with its slope as feedforward.
-            middle.append(r + delta / 2)
-            velocity.append(delta / period)
-            reference[i] = r + delta
+        servo = self._servo
+        start, deltas = servo.positions, servo.step()
+        period = servo.period
+        # r over the period is a ramp: track its midpoint, with its slope as feedforward.
+        middle = [r + d / 2 for r, d in zip(start, deltas)]
+        velocity = [d / period for d in deltas]
         # PyBullet applies positionGain per step: the velocity it asks for is gain x error / dt
         # + the target velocity (velocityGain 1), hence servo_tracking x dt.
         pb.setJointMotorControlArray(self.robot, self.joint_indices, pb.POSITION_CONTROL,
