@@ -35,7 +35,8 @@ FREQUENCY = 25e6 / (4096 * 122)
 # The test robot's wiring: channels out of joint order, one joint inverted, one with an offset,
 # one with other end pulses, narrow limits on two (the spider's brain asks for +-45 degrees, so
 # they clamp), and a servo speed no command reaches (no rate limit: every command is sent as
-# it is).
+# it is, with servo_model direct: the simulator's servo model has tests of its own in
+# tests/unit/test_driver_servo_model.py).
 JOINTS = {
     "joint_front": {"channel": 5, "inverted": False, "offset": 0.0, "pulse_min_us": 1000,
                     "pulse_max_us": 2000, "min": -0.5, "max": 0.6, "max_velocity": 1000.0},
@@ -307,7 +308,8 @@ def test_driver_follows_the_controller_through_the_calibration_and_its_watchdogs
     write_calibration(cal_file)
     driver_args = ("tol_hardware", "servo_driver_node", "--ros-args", "-p", "robot:=spider",
                    "-p", f"calibration:={cal_file}", "-p", f"fake_bus:={bus_log}",
-                   "-p", "command_timeout:=0.5", "-p", "relax_timeout:=1.0", "-p", "rate:=50.0")
+                   "-p", "command_timeout:=0.5", "-p", "relax_timeout:=1.0", "-p", "rate:=50.0",
+                   "-p", "servo_model:=direct")
     with nodes(ros_domain, driver_args) as (driver,), client(ros_domain) as c:
         ctl = NodeProcess(ros_domain, "tol_controller", "controller_node", "--ros-args",
                           "-p", "robot:=spider", "-p", "pose_source:=pose")
@@ -348,6 +350,7 @@ def test_dry_run_works_anywhere_and_bad_parameters_exit_with_code_2(ros_domain, 
         c.spin_for(0.5)
         assert drv.alive()
     out = drv.output()
+    assert "servo model first_order (gain 7.2 1/s, 120 Hz, max 5.236 rad/s)" in out, out
     assert out.count("no joint 'joint_nope'") == 1
     assert "not a finite number for joint_back" in out
     bad = tmp_path / "bad.yaml"
@@ -356,6 +359,8 @@ def test_dry_run_works_anywhere_and_bad_parameters_exit_with_code_2(ros_domain, 
     for args, message in [
         (["-p", "backend:=servo"], "backend: must be one of pca9685, pigpio, dry, got 'servo'"),
         (["-p", "rate:=0"], "rate: must be a finite number > 0 and <= 1000, got 0"),
+        (["-p", "servo_model:=snap"],
+         "servo_model: must be one of first_order, direct, got 'snap'"),
         (["-p", f"calibration:={bad}"],
          "joints.joint_front.chanel: unknown key (did you mean 'channel'?)"),
         (["-p", "robot:=nosuch"], "no robot file 'nosuch'"),

@@ -197,7 +197,9 @@ def test_servo_driver_node_parameters():
     assert table(ServoDriverSettings) == {
         "robot": ("lizard", "str"), "calibration": ("", "str"), "backend": ("", "str"),
         "command_timeout": (0.5, "any"), "relax_timeout": (2.0, "any"), "rate": (50.0, "any"),
-        "fake_bus": ("", "str")}
+        "fake_bus": ("", "str"), "servo_model": ("first_order", "str"),
+        "servo_gain": (0.9 / 0.125, "number"), "servo_rate": (120.0, "number"),
+        "max_velocity": (5.236, "number")}
 
 
 def test_aruco_pose_node_parameters():

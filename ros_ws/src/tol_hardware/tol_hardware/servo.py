@@ -1,10 +1,19 @@
 """The servo driver core: what is sent to the servos, whatever commands arrive.
 
-- ``ServoSafety``: commands are clamped to each joint's calibrated limits and rate-limited to
-  its ``max_velocity``; with no command for ``command_timeout`` every joint goes to neutral
-  (0 rad), and ``relax_timeout`` later the servos are relaxed (no pulses); ``stop()`` relaxes
-  everything and ignores commands until ``start()``. Counters say what happened, for
-  diagnostics.
+- ``ServoSafety``: commands are clamped to each joint's calibrated limits, moved through the
+  simulator's servo model (tol_controller.servo_model, when given one: see below) and
+  rate-limited to each joint's ``max_velocity``; with no command for ``command_timeout`` every
+  joint goes to neutral (0 rad), and ``relax_timeout`` later the servos are relaxed (no
+  pulses); ``stop()`` relaxes everything and ignores commands until ``start()``. Counters say
+  what happened, for diagnostics.
+- The servo model: a hobby servo snaps to each pulse at full speed, while the brain was learned
+  on the simulator's first-order servo. With a ``FirstOrderServo`` the angles sent are that
+  model's position, stepped on the driver's clock at the model's own rate (one step per model
+  period elapsed, each with the targets valid at its start, as the simulator steps it every
+  servo period) and read between two steps along the model's ramp; so the servo follows the
+  trajectory the brain was learned on. The model starts from the last angles sent whenever the
+  servos are powered again. ``servo_model("direct", ...)`` (None) sends the targets as they
+  are, rate-limited only (SERVO_MODELS).
 - ``ServoDriver``: a ServoSafety writing its frames through the calibration's angle -> pulse
   mapping (tol_hardware.calibration.pulse_us) to a ``ServoOutput`` (tol_hardware.backends).
 
@@ -19,9 +28,17 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, Protocol
 
+from tol_controller.servo_model import FirstOrderServo
 from tol_hardware.calibration import Calibration, pulse_us
 
 NEUTRAL = 0.0
+# How the driver moves a joint toward its target (servo_driver_node's ``servo_model``).
+SERVO_MODELS = ("first_order", "direct")
+DEFAULT_SERVO_MODEL = "first_order"
+# Model steps due at a time within this many steps of it count as due (float time stamps).
+_TICK_SLACK = 1e-6
+# With the model, a move this much (rad) beyond a joint's rate limit is rounding, not a limit.
+_RATE_SLACK = 1e-9
 
 
 class DriverState(enum.Enum):
@@ -86,10 +103,12 @@ class ServoSafety:
     send, once per servo period. The sent angles start at neutral: a servo's true position is
     not known, so the first pulse after a relaxed spell moves it at its own speed.
 
-    ``relax_timeout`` <= 0 holds neutral until the next command instead of relaxing."""
+    ``relax_timeout`` <= 0 holds neutral until the next command instead of relaxing. ``model``
+    (a FirstOrderServo over the joints, in their order; None: direct) moves the targets as the
+    simulator's servo before the rate limit (see the module docstring)."""
 
     def __init__(self, joints: Mapping[str, Any], command_timeout: float = 0.5,
-                 relax_timeout: float = 2.0) -> None:
+                 relax_timeout: float = 2.0, model: FirstOrderServo | None = None) -> None:
         if not (math.isfinite(command_timeout) and command_timeout > 0):
             raise ValueError(f"command_timeout: must be a finite number > 0, got "
                              f"{command_timeout!r}")
@@ -106,6 +125,14 @@ class ServoSafety:
         self.last_command: float | None = None
         self.neutral_since: float | None = None
         self._last_update: float | None = None
+        if model is not None and model.joints != len(self.names):
+            raise ValueError(f"model: a servo model of {len(self.names)} joints expected, got "
+                             f"{model.joints}")
+        self.model = model
+        # When the model's step 0 was due (None: not running, the servos unpowered), and the
+        # steps taken since.
+        self._model_origin: float | None = None
+        self._model_steps = 0
 
     def command(self, names: Iterable[str], positions: Iterable[float],
                 now: float) -> CommandResult:
@@ -116,6 +143,7 @@ class ServoSafety:
         if self.state is DriverState.STOPPED:
             self.counters.ignored += 1
             return CommandResult(ignored=True)
+        self._advance_model(now, due_now=False)   # the steps before now: the old targets
         accepted, unknown, clamped, nonfinite = [], [], [], []
         for name, value in zip(names, positions):
             joint = self.joints.get(name)
@@ -146,10 +174,33 @@ class ServoSafety:
 
     def update(self, now: float) -> ServoFrame:
         """The frame to send at ``now``: watchdog first, then each joint moved toward its
-        target by at most max_velocity times the time since the last update."""
+        target (through the model, if any) by at most max_velocity times the time since the
+        last update."""
         self.counters.updates += 1
         dt = 0.0 if self._last_update is None else max(0.0, now - self._last_update)
         self._last_update = now
+        self._advance_model(now, due_now=False)
+        self._watchdog(now)
+        if not self.state.powered:
+            self._model_origin = None
+            return ServoFrame(self.state)
+        desired = self.targets if self.model is None else self._model_angles(self.model, now)
+        slack = 0.0 if self.model is None else _RATE_SLACK
+        held_back = False
+        for name in self.names:
+            step = self.joints[name].max_velocity * dt
+            error = desired[name] - self.sent[name]
+            if abs(error) > step + slack:
+                held_back = True
+                self.sent[name] += math.copysign(step, error)
+            else:
+                self.sent[name] = desired[name]
+        if held_back:
+            self.counters.rate_limited += 1
+        return ServoFrame(self.state, dict(self.sent))
+
+    def _watchdog(self, now: float) -> None:
+        """Neutral after command_timeout without a command, relaxed relax_timeout later."""
         if self.state is DriverState.ACTIVE and self.last_command is not None \
                 and now - self.last_command > self.command_timeout:
             self.state = DriverState.NEUTRAL
@@ -161,25 +212,36 @@ class ServoSafety:
                 and now - self.neutral_since >= self.relax_timeout:
             self.state = DriverState.RELAXED
             self.counters.relaxes += 1
-        if not self.state.powered:
-            return ServoFrame(self.state)
-        held_back = False
-        for name in self.names:
-            step = self.joints[name].max_velocity * dt
-            error = self.targets[name] - self.sent[name]
-            if abs(error) > step:
-                held_back = True
-                self.sent[name] += math.copysign(step, error)
-            else:
-                self.sent[name] = self.targets[name]
-        if held_back:
-            self.counters.rate_limited += 1
-        return ServoFrame(self.state, dict(self.sent))
+
+    def _advance_model(self, now: float, due_now: bool) -> None:
+        """Take the model's steps due before ``now`` (and at ``now`` if ``due_now``), each
+        toward the current targets; nothing while the model is not running."""
+        model, origin = self.model, self._model_origin
+        if model is None or origin is None:
+            return
+        due = (now - origin) * model.rate + (_TICK_SLACK if due_now else -_TICK_SLACK)
+        if self._model_steps > due:
+            return
+        model.command([self.targets[n] for n in self.names])
+        while self._model_steps <= due:
+            model.step()
+            self._model_steps += 1
+
+    def _model_angles(self, model: FirstOrderServo, now: float) -> dict[str, float]:
+        """The model's angles at ``now``, started from the angles sent if it was not running:
+        its steps up to ``now`` taken, read along the last one's ramp."""
+        if self._model_origin is None:
+            self._model_origin, self._model_steps = now, 0
+            model.reset([self.sent[n] for n in self.names])
+        self._advance_model(now, due_now=True)
+        fraction = (now - self._model_origin) * model.rate - (self._model_steps - 1)
+        return dict(zip(self.names, model.ramp(fraction)))
 
     def stop(self) -> None:
         """Relax every servo and ignore commands until start()."""
         self.state = DriverState.STOPPED
         self.targets = {n: NEUTRAL for n in self.names}
+        self._model_origin = None
 
     def start(self) -> None:
         """Accept commands again; the servos stay relaxed until the next one arrives."""
@@ -187,6 +249,18 @@ class ServoSafety:
             self.state = DriverState.WAITING
             self.last_command = None
             self.neutral_since = None
+
+
+def servo_model(kind: str, joints: int, gain: float, rate: float,
+                max_velocity: float) -> FirstOrderServo | None:
+    """The model ``kind`` (SERVO_MODELS) over ``joints`` joints: a FirstOrderServo with the
+    simulator's parameters (PhysicsSettings' servo_gain, servo_rate, max_velocity), or None
+    for ``direct``. A ValueError names a bad kind or parameter."""
+    if kind == "direct":
+        return None
+    if kind != "first_order":
+        raise ValueError(f"servo_model: must be one of {', '.join(SERVO_MODELS)}, got {kind!r}")
+    return FirstOrderServo(joints, gain, rate, max_velocity)
 
 
 class ServoOutput(Protocol):
@@ -204,13 +278,14 @@ class ServoOutput(Protocol):
 
 class ServoDriver:
     """ServoSafety plus a calibration and a servo output (``backend``): ``update(now)`` writes
-    the pulses."""
+    the pulses. ``model``: ServoSafety's (None: direct)."""
 
     def __init__(self, calibration: Calibration, backend: ServoOutput,
-                 command_timeout: float = 0.5, relax_timeout: float = 2.0) -> None:
+                 command_timeout: float = 0.5, relax_timeout: float = 2.0,
+                 model: FirstOrderServo | None = None) -> None:
         self.calibration = calibration
         self.backend = backend
-        self.safety = ServoSafety(calibration.joints, command_timeout, relax_timeout)
+        self.safety = ServoSafety(calibration.joints, command_timeout, relax_timeout, model)
         self.pulses: dict[str, float | None] = {n: None for n in calibration.joints}
         self._relaxed = True
         self.backend.relax_all()

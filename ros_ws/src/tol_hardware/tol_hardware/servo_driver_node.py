@@ -6,16 +6,22 @@
 
 Subscribes ``joint_commands`` (sensor_msgs/JointState: joint names as in the robot file,
 positions in radians; unknown names are warned about once, values that are not finite
-ignored). Publishes ``joint_states`` (the angles actually sent, after the limits and the rate
-limit, while the servos are powered) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray,
-1 Hz: backend, rate, state, counters). Services ``~/stop`` (relax every servo, ignore
-commands) and ``~/start`` (std_srvs/Trigger).
+ignored). Publishes ``joint_states`` (the angles actually sent, after the limits, the servo
+model and the rate limit, while the servos are powered) and ``diagnostics``
+(diagnostic_msgs/DiagnosticArray, 1 Hz: backend, rate, servo model, state, counters).
+Services ``~/stop`` (relax every servo, ignore commands) and ``~/start`` (std_srvs/Trigger).
 
 Parameters: ``robot`` (example name or robot file), ``calibration`` (file; empty: the
 generated default, channels in joint order), ``backend`` (pca9685, pigpio or dry; overrides
 the file's), ``command_timeout`` (0.5 s without a command: neutral), ``relax_timeout`` (2 s
 later: relaxed; <= 0: hold neutral), ``rate`` (50 Hz servo updates), ``fake_bus`` (tests: a
-PCA9685 on a fake I2C bus whose register writes go to this file as JSON lines).
+PCA9685 on a fake I2C bus whose register writes go to this file as JSON lines), and the
+simulator's servo model that every joint moves through before the pulses (tol_hardware.servo):
+``servo_model`` (first_order, the simulator's; direct: the targets as they are, rate-limited
+only), ``servo_gain`` (7.2 1/s), ``servo_rate`` (120 Hz model steps, on the driver's clock),
+``max_velocity`` (5.236 rad/s, the model's speed cap) -- the simulator's PhysicsSettings names
+and defaults, so the physics a brain was learned under carry over as they are. The
+calibration's per-joint max_velocity stays a rate limit on what is sent.
 
 The servos are relaxed on shutdown, Ctrl-C and SIGTERM. The watchdog runs on the steady clock,
 whatever clock the node's topics use. The logic lives in tol_hardware.servo; this file is
@@ -36,8 +42,10 @@ from std_srvs.srv import Trigger
 
 from tol_controller.body import DEFAULT_ROBOT, RobotFileError, load_body, resolve_robot_file
 from tol_controller.checks import require_choice, require_number
+from tol_controller.limits import SERVO_MAX_VELOCITY
 from tol_controller.node_main import declare_settings, run_node
-from tol_controller.parameters import ANY_TYPE
+from tol_controller.parameters import ANY_TYPE, NUMBER
+from tol_controller.servo_model import SERVO_GAIN, SERVO_RATE
 from tol_hardware.backends import BackendError, open_backend
 from tol_hardware.calibration import (
     BACKENDS,
@@ -45,15 +53,21 @@ from tol_hardware.calibration import (
     default_calibration,
     load_calibration,
 )
-from tol_hardware.servo import DriverState, ServoDriver
+from tol_hardware.servo import (
+    DEFAULT_SERVO_MODEL,
+    SERVO_MODELS,
+    DriverState,
+    ServoDriver,
+    servo_model,
+)
 
 _WARN_EVERY = 5.0                                  # s between repeated warnings of one kind
 
 
 @dataclass(frozen=True)
 class ServoDriverSettings:
-    """servo_driver_node's parameters (see the module docstring); the timeouts and the rate take
-    an integer or a float alike."""
+    """servo_driver_node's parameters (see the module docstring); the timeouts, the rate and
+    the servo model's numbers take an integer or a float alike."""
 
     robot: str = DEFAULT_ROBOT
     calibration: str = ""
@@ -62,6 +76,10 @@ class ServoDriverSettings:
     relax_timeout: float = field(default=2.0, metadata=ANY_TYPE)
     rate: float = field(default=50.0, metadata=ANY_TYPE)
     fake_bus: str = ""
+    servo_model: str = DEFAULT_SERVO_MODEL
+    servo_gain: float = field(default=SERVO_GAIN, metadata=NUMBER)
+    servo_rate: float = field(default=SERVO_RATE, metadata=NUMBER)
+    max_velocity: float = field(default=SERVO_MAX_VELOCITY, metadata=NUMBER)
 
     def __post_init__(self) -> None:
         checked = {
@@ -73,6 +91,10 @@ class ServoDriverSettings:
             object.__setattr__(self, name, value)
         if self.backend:
             require_choice("backend", self.backend, BACKENDS)
+        require_choice("servo_model", self.servo_model, SERVO_MODELS)
+        require_number("servo_gain", self.servo_gain, 0, strict=True)
+        require_number("servo_rate", self.servo_rate, 0, strict=True, maximum=10000.0)
+        require_number("max_velocity", self.max_velocity, 0, strict=True)
 
 
 class ServoDriverNode(Node):
@@ -80,14 +102,17 @@ class ServoDriverNode(Node):
         super().__init__("servo_driver_node")
         s = declare_settings(self, ServoDriverSettings)
         self.rate, calibration_file, backend = s.rate, s.calibration, s.backend
+        self.servo_model = s.servo_model
         body_path = resolve_robot_file(s.robot)
         body = load_body(body_path)
         if calibration_file:
             cal = load_calibration(calibration_file, body, backend or None)
         else:
             cal = default_calibration(body, backend or DEFAULT_BACKEND)
+        model = servo_model(s.servo_model, len(cal.joints), s.servo_gain, s.servo_rate,
+                            s.max_velocity)
         self.backend = open_backend(cal, s.fake_bus or None)
-        self.driver = ServoDriver(cal, self.backend, s.command_timeout, s.relax_timeout)
+        self.driver = ServoDriver(cal, self.backend, s.command_timeout, s.relax_timeout, model)
         self.names = cal.names
         self._warned_unknown: set[str] = set()
         self._warned_clamp: set[str] = set()
@@ -110,7 +135,15 @@ class ServoDriverNode(Node):
             f"robot {body.name!r} ({body_path}), calibration "
             f"{calibration_file or 'generated default'}: {self.backend.describe()}; "
             f"joints (channel) {wiring}; {self.rate:g} Hz, command_timeout "
-            f"{s.command_timeout:g} s, relax_timeout {s.relax_timeout:g} s")
+            f"{s.command_timeout:g} s, relax_timeout {s.relax_timeout:g} s; servo model "
+            f"{self._model_text(s)}")
+
+    @staticmethod
+    def _model_text(s: ServoDriverSettings) -> str:
+        if s.servo_model == "direct":
+            return "direct (targets sent as they are, rate-limited only)"
+        return (f"{s.servo_model} (gain {s.servo_gain:g} 1/s, {s.servo_rate:g} Hz, max "
+                f"{s.max_velocity:g} rad/s)")
 
     def _warn_every(self, kind: str, text: str) -> None:
         now = time.monotonic()
@@ -193,7 +226,8 @@ class ServoDriverNode(Node):
         else:
             level, message = DiagnosticStatus.WARN, state.value
         values = {"backend": self.backend.name, "hardware": self.backend.describe(),
-                  "rate_hz": f"{self.rate:g}", "state": state.name.lower(),
+                  "rate_hz": f"{self.rate:g}", "servo_model": self.servo_model,
+                  "state": state.name.lower(),
                   **{k: str(v) for k, v in self.driver.counters.as_dict().items()},
                   "write_errors": str(self.write_errors)}
         for name, pulse in self.driver.pulses.items():
