@@ -39,6 +39,7 @@ NO_ROS_NO_PHYSICS = (
     "tol_evolution.run.evolution",
     "tol_evolution.bag.records", "tol_evolution.bag.recorder", "tol_evolution.bag.reader",
     "tol_evolution.cli.terminal", "tol_evolution.cli.experiment", "tol_evolution.cli.describe",
+    "tol_evolution.cli.build_sheet", "tol_evolution.cli.export",
     "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",
     "tol_analysis.figures", "tol_analysis.report", "tol_analysis.analyze",
     "tol_tracking.aruco", "tol_tracking.images", "tol_tracking.marker_image",
@@ -49,6 +50,7 @@ NO_ROS_NO_PHYSICS = (
 NO_MESSAGE_PACKAGE = (
     "tol_controller.limits", "tol_controller.parameters", "tol_controller.servo_model",
     "tol_sim.requests", "tol_hardware.pca9685", "tol_evolution.cli.terminal",
+    "tol_evolution.cli.build_sheet", "tol_evolution.cli.export",
     "tol_sim.outcome", "tol_evolution.results.scores", "tol_evolution.run.evolution",
     "tol_evolution.bag.records", "tol_evolution.bag.reader",
     "tol_analysis.runs", "tol_analysis.stat_tools", "tol_analysis.stats", "tol_analysis.claims",

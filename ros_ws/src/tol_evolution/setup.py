@@ -31,6 +31,7 @@ setup(
             'campaign = tol_evolution.cli.campaign:main',
             'main_job = tol_evolution.cli.main_job:main',
             'replay = tol_evolution.cli.replay:main',
+            'export = tol_evolution.cli.export:main',
             # Moved to tol_analysis; kept so `ros2 run tol_evolution analyze` still works.
             'analyze = tol_evolution.cli.executables:analyze',
         ],
