@@ -181,6 +181,19 @@ def test_the_best_robot_replayed_follows_its_recorded_path_and_its_bag_reads_wit
     assert (target.pose.position.x, target.pose.position.y) == pytest.approx(trial.target)
 
 
+def test_an_evolution_only_robot_is_said_to_replay_its_inherited_brain(tmp_path):
+    """Evolution Only learns nothing, so its video must not say "learned brain"."""
+    out = tmp_path / "eo"
+    cfg = load_config("quick", {"evolution": {"population": 2, "offspring": 1,
+                                              "generations": 0},
+                                "trial": {"duration": 1.0}})
+    EvolutionRun(cfg, "evolution_only", 1, out, InProcessBackend(TrialRunner()),
+                 log=lambda _: None).run()
+    trial = pick(read_run(out), best=True)
+    assert trial.brain_kind == "inherited"
+    assert "inherited brain" in trial.label and "learned" not in trial.label
+
+
 def test_the_inherited_brain_toward_another_target_replays_too(run, tmp_path):
     ind = run.individuals[0]
     trial = pick(run, robot=int(ind.id), target=2, brain="inherited")

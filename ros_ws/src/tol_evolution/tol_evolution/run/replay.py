@@ -159,6 +159,8 @@ def pick(run: RunRecords, robot: int | None = None, best: bool = False, target: 
         raise ReplayError(f"robot {int(ind.id)}: its recorded brain does not fit its body: "
                           f"{exc}") from None
     direction = directions[target]
+    if (run.config or {}).get("mode") == "evolution_only":
+        brain = "inherited"     # Evolution Only learns nothing: the brain that counts is inherited
     return RecordedTrial(int(ind.id), int(ind.generation), brain, target, direction,
                          target_point(direction, cfg.trial.target_distance),
                          float(cfg.trial.duration), body, brain_obj, float(rec.fitness),
