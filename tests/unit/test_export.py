@@ -165,6 +165,15 @@ def test_the_runs_export_shows_the_recorded_trials_fitness_toward_each_target(ru
     assert "| trial.duration | 3.0 |" in text
 
 
+def test_the_calibration_template_of_a_body_without_hinges_loads_too(tmp_path):
+    from tol_controller.body import parse_body
+
+    body = parse_body({"type": "core", "children": {"front": {"type": "brick"}}}, name="blob")
+    path = tmp_path / "blob.calibration.yaml"
+    path.write_text(export_cli.calibration_template(body))
+    assert load_calibration(path, body).joints == {}
+
+
 def test_the_brain_choices_are_the_replays():
     from tol_evolution.run import replay
 

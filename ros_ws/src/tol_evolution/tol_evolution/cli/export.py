@@ -159,7 +159,7 @@ def calibration_template(body) -> str:
              "# Keys not written take their defaults (tol_hardware/calibration.py):",
              "# pulse_min_us 1000, pulse_max_us 2000, min/max +-0.785398, max_velocity 5.236.",
              f"robot: {json.dumps(body.name)}", "backend: pca9685", "frequency_hz: 50",
-             "i2c_bus: 1", "address: 0x40", "joints:"]
+             "i2c_bus: 1", "address: 0x40", "joints:" if body.joints else "joints: {}"]
     for k, name in enumerate(body.joint_names):
         lines += [f"  {name}:", f"    channel: {k}", "    inverted: false", "    offset: 0.0"]
     return "\n".join(lines) + "\n"
