@@ -4,8 +4,10 @@
   simulator's servo model (tol_controller.servo_model, when given one: see below) and
   rate-limited to each joint's ``max_velocity``; with no command for ``command_timeout`` every
   joint goes to neutral (0 rad), and ``relax_timeout`` later the servos are relaxed (no
-  pulses); ``stop()`` relaxes everything and ignores commands until ``start()``. Counters say
-  what happened, for diagnostics.
+  pulses); ``stop()`` relaxes everything and ignores commands until ``start()``. After any
+  spell without pulses the servos move on from the last angles sent (a relaxed servo stays
+  where it was), rate-limited from the command that powered them again. Counters say what
+  happened, for diagnostics.
 - The servo model: a hobby servo snaps to each pulse at full speed, while the brain was learned
   on the simulator's first-order servo. With a ``FirstOrderServo`` the angles sent are that
   model's position, stepped on the driver's clock at the model's own rate (one step per model
@@ -133,6 +135,10 @@ class ServoSafety:
         # steps taken since.
         self._model_origin: float | None = None
         self._model_steps = 0
+        # Whether the last frame sent no pulses, and when the command came that powered the
+        # servos again.
+        self._unpowered = True
+        self._powered_at: float | None = None
 
     def command(self, names: Iterable[str], positions: Iterable[float],
                 now: float) -> CommandResult:
@@ -169,21 +175,30 @@ class ServoSafety:
             self.counters.commands += 1
             self.last_command = now
             self.neutral_since = None
+            if not self.state.powered:
+                self._powered_at = now
             self.state = DriverState.ACTIVE
         return CommandResult(tuple(accepted), tuple(unknown), tuple(clamped), tuple(nonfinite))
 
     def update(self, now: float) -> ServoFrame:
         """The frame to send at ``now``: watchdog first, then each joint moved toward its
         target (through the model, if any) by at most max_velocity times the time since the
-        last update."""
+        last update. The first frame of a powered spell (after start, a relax or at first)
+        starts from the last angles sent, by at most max_velocity times the time since the
+        command that powered the servos, however long the spell without pulses was and
+        whether or not update ran during it."""
         self.counters.updates += 1
         dt = 0.0 if self._last_update is None else max(0.0, now - self._last_update)
         self._last_update = now
         self._advance_model(now, due_now=False)
         self._watchdog(now)
         if not self.state.powered:
-            self._model_origin = None
+            self._model_origin, self._unpowered = None, True
             return ServoFrame(self.state)
+        if self._unpowered:
+            self._unpowered = False
+            since = 0.0 if self._powered_at is None else max(0.0, now - self._powered_at)
+            dt = min(dt, since)
         desired = self.targets if self.model is None else self._model_angles(self.model, now)
         slack = 0.0 if self.model is None else _RATE_SLACK
         held_back = False
@@ -241,7 +256,7 @@ class ServoSafety:
         """Relax every servo and ignore commands until start()."""
         self.state = DriverState.STOPPED
         self.targets = {n: NEUTRAL for n in self.names}
-        self._model_origin = None
+        self._model_origin, self._unpowered = None, True
 
     def start(self) -> None:
         """Accept commands again; the servos stay relaxed until the next one arrives."""
