@@ -279,7 +279,8 @@ def build_text(sheet: BuildSheet) -> str:
     lines = [
         f"# Build sheet: {sheet.title}", "",
         f"Files: `{stem}.json` (body), `{stem}.brain.json` (brain), `{stem}.urdf`, "
-        f"`{stem}.calibration.yaml` (template), `{BODY_PICTURE}`, `{PATH_PICTURE}`.", "",
+        f"`{stem}.calibration.yaml` (template), `{BODY_PICTURE}`, `{PATH_PICTURE}`. From "
+        f"this folder, a dry run of the driver (nothing sent) and the controller:", "",
         "```bash",
         f"ros2 run tol_hardware servo_driver_node --ros-args -p robot:=$PWD/{stem}.json "
         f"-p calibration:=$PWD/{stem}.calibration.yaml -p backend:=dry",
