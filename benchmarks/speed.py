@@ -10,15 +10,11 @@ service overhead is the round trip minus the trial time the worker measured itse
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import signal
 import statistics
 import subprocess
 import time
-from collections.abc import Callable
-
-import numpy as np
 
 from benchmarks.common import (
     ROS2,
@@ -33,28 +29,14 @@ from benchmarks.common import (
 from tol_controller.body import Body
 from tol_controller.brain import Brain
 from tol_evolution.run.fitness import target_point
+from tol_sim.machine_speed import bare_stepping
 from tol_sim.trial import TrialRunner
-from tol_sim.world import PhysicsSettings, World
+from tol_sim.world import PhysicsSettings
 
 NAME = "speed"
 DURATION = "~1 min"
 MEASURES = ("50 s trial per example robot: bare PyBullet stepping, in-process, through the "
             "run_trials service (wall s, real-time factor, service overhead)")
-
-
-def bare_stepping(body: Body, physics: PhysicsSettings) -> Callable[[], None]:
-    """A 50 s trial's worth of PyBullet steps with sine joint targets, every control period."""
-    world = World(body, physics)
-    steps = int(TRIAL_SECONDS * physics.physics_rate)
-    per_tick = physics.steps_per(0.125, "control period")
-
-    def run() -> None:
-        world.reset()
-        for k in range(0, steps, per_tick):
-            world.set_joint_targets(np.full(len(body.joints), 0.5 * math.sin(k / 40)))
-            world.step(per_tick)
-
-    return run
 
 
 class TrialService:

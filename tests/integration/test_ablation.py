@@ -32,6 +32,9 @@ def ablation(tmp_path_factory) -> Path:
                 "--repetitions", "1", "--in-process", "--no-robots", "--out", str(out))
     assert done.returncode == 0, done.stderr[-3000:]
     assert f"report: {out / 'analysis' / 'report.md'}" in done.stdout
+    # The machine's speed that day, first and beside the time taken (issue 24).
+    assert "ablation: machine speed today: bare PyBullet stepping of the spider" in done.stdout
+    assert "on a machine stepping the spider's 50 s trial in" in done.stdout
     return out
 
 
@@ -48,6 +51,7 @@ def test_the_ablation_runs_learning_once_per_aggregate_in_one_campaign(ablation)
         AGGREGATES)
     summary = json.loads((ablation / "summary.json").read_text())
     assert [r["name"] for r in summary["runs"]] == [f"{a}-{LEARNING}-seed1" for a in AGGREGATES]
+    assert summary["machine_speed_s"] > 0
 
 
 def test_its_report_compares_the_aggregates_side_by_side_from_the_records(ablation):

@@ -83,7 +83,10 @@ def analyse(out: Path, no_robots: bool) -> str:
 
 
 @command
-def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
+def main(argv: list[str] | None = None, prog: str = "campaign",
+         machine_speed: bool = False) -> None:
+    """The campaign command; ``machine_speed``: measure and print this machine's PyBullet
+    speed first and beside the time taken (tol_sim.machine_speed; the main job does)."""
     ap = parser(prog)
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     args = ap.parse_args(own)
@@ -113,6 +116,7 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
               + (f" x aggregates {', '.join(args.aggregates)}" if args.aggregates else "")
               + f" ({len(campaign.runs)} runs at once, at most "
               f"{campaign.trials_total} trials), {workers}, into {out}", flush=True)
+        speed = say_machine_speed(prog) if machine_speed else None
         started = time.monotonic()
         if args.in_process:
             from tol_evolution.run.scheduler import InProcessBackend
@@ -131,8 +135,23 @@ def main(argv: list[str] | None = None, prog: str = "campaign") -> None:
             summary["report"] = analyse(out, args.no_robots)
             print(f"report: {summary['report']}", flush=True)
         print(f"{prog}: runs{'' if args.no_analysis else ' and analysis'} took "
-              f"{(time.monotonic() - started) / 60:.1f} min", flush=True)
+              f"{(time.monotonic() - started) / 60:.1f} min"
+              + (f" on a machine stepping the spider's 50 s trial in {speed:.2f} s" if speed
+                 else ""), flush=True)
+        if speed:
+            summary["machine_speed_s"] = speed
     print(write_summary(out / SUMMARY_FILE, summary))
+
+
+def say_machine_speed(prog: str) -> float:
+    """Measure (about 2 s) and print how fast this machine steps PyBullet today."""
+    from tol_sim.machine_speed import machine_speed
+
+    speed = machine_speed()
+    print(f"{prog}: machine speed today: bare PyBullet stepping of the spider, {speed:.2f} s per "
+          f"50 s trial (./scripts/bench speed; 0.50 s on 2026-12-21, when the quick main job "
+          f"took 47 min on 2 cores)", flush=True)
+    return speed
 
 
 if __name__ == "__main__":

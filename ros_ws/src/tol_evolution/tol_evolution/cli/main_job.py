@@ -35,9 +35,9 @@ ABLATION_DEFAULTS: tuple[str, ...] = ("--methods", "evolution_learning",
 def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else list(argv)
     if args[:1] == [ABLATION]:
-        campaign.main([*ABLATION_DEFAULTS, *args[1:]], prog=ABLATION)
+        campaign.main([*ABLATION_DEFAULTS, *args[1:]], prog=ABLATION, machine_speed=True)
     else:
-        campaign.main(args, prog="main_job")
+        campaign.main(args, prog="main_job", machine_speed=True)
 
 
 if __name__ == "__main__":
