@@ -197,7 +197,7 @@ def test_the_scripts_take_their_readme_commands(request, checkout, tmp_path):
         if setup_calls(checkout) != before + 1:
             wrong.append(f"did not bootstrap first: {said}")
         if command == "./scripts/run":
-            at = re.search(r"Flags \(`\./scripts/run\s+--help`\)", readme)
+            at = re.search(r"Flags\s+\(`\./scripts/run\s+--help`\)", readme)
             assert at, "README.md no longer lists the main job's flags: say how to check them"
             flags = readme[at.start():].split("\n\n")[0]
             missing = [f for f in re.findall(r"`(--[a-z][a-z-]*)", flags)
