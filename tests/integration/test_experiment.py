@@ -22,6 +22,7 @@ from rosproc import ROS2, ros_env
 from support import summary_of
 
 from tol_evolution.bag.reader import read_run
+from tol_evolution.run.evolution import LOCK_FILE
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
@@ -275,7 +276,13 @@ def test_a_resume_while_the_run_still_goes_is_refused_and_the_run_ends_intact(ro
                              "--workers", "2"], env=ros_env(ros_domain),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    _wait_for_trials(out, proc, 200, 120)
+    # Once the run holds its directory it has all its ~30 s of trials ahead (waiting for its
+    # first recorded chunk instead left too little of it under load).
+    lock, end = out / LOCK_FILE, time.monotonic() + 120
+    while not (lock.exists() and lock.read_text().startswith(f"process {proc.pid} ")):
+        assert proc.poll() is None, proc.stderr.read()[-2000:]
+        assert time.monotonic() < end, "the run did not claim its directory in time"
+        time.sleep(0.05)
     second = subprocess.run([str(ROS2), "run", "tol_evolution", "experiment", *args,
                              "--workers", "1", "--resume"],
                             env=ros_env(ros_domain), capture_output=True, text=True, timeout=120)
