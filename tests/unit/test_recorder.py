@@ -64,6 +64,8 @@ def assert_fields_equal(expected, actual, where: str = "msg") -> None:
     elif isinstance(expected, (list, tuple)):
         actual = list(actual)
         assert len(actual) == len(expected), f"{where}: {len(actual)} items, {len(expected)}"
+        if _same_float_records(expected, actual):
+            return
         for k, (e, a) in enumerate(zip(expected, actual)):
             assert_fields_equal(e, a, f"{where}[{k}]")
     elif isinstance(expected, float):
@@ -76,6 +78,22 @@ def assert_fields_equal(expected, actual, where: str = "msg") -> None:
         assert int(actual) == expected, f"{where}: {actual!r} != {expected!r}"
     else:
         assert actual == expected, f"{where}: {actual!r} != {expected!r}"
+
+
+def _same_float_records(expected: list, actual: list) -> bool:
+    """Whether ``expected`` is a list of records of floats only (path samples) that ``actual``
+    holds bit for bit: one comparison of arrays instead of a call per float (the fuzz tests
+    read 400 paths of 251 samples 80 times). False sends the caller through field by field,
+    which names the field that differs."""
+    if not expected or not all(isinstance(e, dict) and e and all(
+            type(v) is float for v in e.values()) for e in expected):
+        return False
+    keys = list(expected[0])
+    if any(list(e) != keys for e in expected):
+        return False
+    want = np.array([[e[k] for k in keys] for e in expected], dtype=np.float64)
+    got = np.array([[float(getattr(a, k)) for k in keys] for a in actual], dtype=np.float64)
+    return want.tobytes() == got.tobytes()
 
 
 def trial(k: int, rng: np.random.Generator, samples: int = 11) -> dict:
