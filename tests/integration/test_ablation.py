@@ -1,5 +1,5 @@
-"""`./scripts/run ablation` as a user runs it (issue 25), at the smallest scale: tiny.yaml, one
-seed, in process (about 50 s on 2 cores): Evolution + Learning once per fitness aggregate in
+"""`./scripts/run ablation` as a user runs it (issue 25), at the smallest scale: smallest.yaml,
+one seed, in process (about 25 s on 2 cores): Evolution + Learning once per fitness aggregate in
 one campaign, then the analysis comparing them; and `analyze --rescore` on one of its runs."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from tol_evolution.run.fitness import AGGREGATES
 
 pytestmark = pytest.mark.slow  # ./scripts/test fast leaves this file out
 
-TINY = str(Path(__file__).resolve().parents[1] / "data" / "tiny.yaml")
+SMALLEST = str(Path(__file__).resolve().parents[1] / "data" / "smallest.yaml")
 LEARNING = "evolution_learning"
 
 
@@ -28,7 +28,7 @@ def ros2(*args: str) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def ablation(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("ablation") / "a"
-    done = ros2("run", "tol_evolution", "main_job", "ablation", "--preset", TINY,
+    done = ros2("run", "tol_evolution", "main_job", "ablation", "--preset", SMALLEST,
                 "--repetitions", "1", "--in-process", "--no-robots", "--out", str(out))
     assert done.returncode == 0, done.stderr[-3000:]
     assert f"report: {out / 'analysis' / 'report.md'}" in done.stdout
@@ -45,7 +45,7 @@ def test_the_ablation_runs_learning_once_per_aggregate_in_one_campaign(ablation)
         info = json.loads((ablation / f"{a}-{LEARNING}-seed1" / "run.json").read_text())
         assert (info["mode"], info["seed"], info["config"]["fitness"]["aggregate"]) == (
             LEARNING, 1, a)
-        assert info["config"]["name"] == "tiny"
+        assert info["config"]["name"] == "smallest"
     campaign = json.loads((ablation / "campaign.json").read_text())
     assert campaign["methods"] == [LEARNING] and sorted(campaign["variants"]) == sorted(
         AGGREGATES)

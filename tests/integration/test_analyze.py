@@ -65,13 +65,8 @@ def test_analyze_writes_every_figure_and_a_report_that_matches_the_records(runs,
     recorded = [[g.max_fitness for g in read_run(runs / f"evolution_learning-seed{s}"
                                                  ).generations] for s in (1, 2)]
     assert el["max_fitness_mean"] == pytest.approx([sum(v) / 2 for v in zip(*recorded)])
-    # The same runs analysed again give the same report.
-    for again in ("b", "c"):
-        rerun = ros2("run", "tol_evolution", "analyze", str(runs), "--out",
-                     str(tmp_path / again), "--no-robots")
-        assert rerun.returncode == 0, rerun.stderr[-2000:]
-    assert ((tmp_path / "b" / "report.md").read_text()
-            == (tmp_path / "c" / "report.md").read_text())
+    # That the same runs give the same report, byte for byte, the unit tests prove in process
+    # (test_report: the same inputs; test_figures: the same runs, numbers and files).
 
 
 def test_a_run_cut_short_is_analysed_as_far_as_it_goes(runs, tmp_path):
