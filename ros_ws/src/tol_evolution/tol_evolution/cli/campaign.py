@@ -36,10 +36,10 @@ from tol_evolution.cli.experiment import (
     run_line,
     split_ros_args,
 )
-from tol_evolution.cli.terminal import command, write_summary
+from tol_evolution.cli.terminal import command, summary_line
 from tol_evolution.run.campaign import Campaign, aggregate_variants
 from tol_evolution.run.config import MODES, ConfigError, load_config
-from tol_evolution.run.evolution import SUMMARY_FILE, RunError
+from tol_evolution.run.evolution import RunError
 from tol_evolution.run.fitness import AGGREGATES
 
 # Seeds per method one campaign runs (all of them at once, each with its bag open).
@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None, prog: str = "campaign",
                  else ""), flush=True)
         if speed:
             summary["machine_speed_s"] = speed
-    print(write_summary(out / SUMMARY_FILE, summary))
+    print(summary_line(out, summary))
 
 
 def say_machine_speed(prog: str) -> float:

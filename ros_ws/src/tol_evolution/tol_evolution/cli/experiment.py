@@ -22,10 +22,9 @@ import argparse
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
 
-from tol_evolution.cli.terminal import command, write_summary
+from tol_evolution.cli.terminal import command, summary_line
 from tol_evolution.run.config import (
     PRESETS,
     ConfigError,
@@ -33,7 +32,7 @@ from tol_evolution.run.config import (
     load_config,
     validate_mode,
 )
-from tol_evolution.run.evolution import SUMMARY_FILE, EvolutionRun, RunError
+from tol_evolution.run.evolution import EvolutionRun, RunError
 from tol_evolution.run.pool import PoolSpec
 
 
@@ -134,7 +133,7 @@ def main(argv: list[str] | None = None) -> None:
                                    ros_args)
     print(f"experiment: {args.mode} seed {args.seed}: {run_line(summary)}, "
           f"{summary['wall_time'] / 60:.1f} min")
-    print(write_summary(Path(args.out) / SUMMARY_FILE, summary))
+    print(summary_line(args.out, summary))
 
 
 if __name__ == "__main__":

@@ -10,8 +10,8 @@
   terminal, readable: one key per line, every flat record (a path sample) on one line of its
   own (``print_json``); the same values either way.
 - A long run ends with a short summary for the person reading the terminal; the
-  machine-readable summary goes to a file in the run's folder (``write_summary``: OUT/
-  summary.json, run.evolution.SUMMARY_FILE), and the last line says where: ``summary: PATH``.
+  machine-readable summary goes to a file in the run's folder (``summary_line``: OUT/
+  summary.json, run.evolution.write_summary), and the last line says where: ``summary: PATH``.
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
+
+from tol_evolution.run.evolution import write_summary
 
 # What a shell reports for a program killed by SIGPIPE: its reader went away.
 EXIT_CLOSED_PIPE = 128 + 13
@@ -88,8 +90,8 @@ def print_json(value: Any, indent: int | None = None, out: TextIO | None = None)
     out.write(json_text(value, indent, terminal=out.isatty()) + "\n")
 
 
-def write_summary(path: str | Path, summary: dict[str, Any]) -> str:
-    """Write a run's or campaign's machine-readable summary to ``path`` (JSON, indented, keys
-    sorted) and return the line that ends the command's output: ``summary: PATH``."""
-    Path(path).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-    return f"summary: {path}"
+def summary_line(folder: str | Path, summary: dict[str, Any]) -> str:
+    """Write a run's or campaign's machine-readable summary into ``folder``
+    (run.evolution.write_summary) and return the line that ends the command's output:
+    ``summary: PATH``."""
+    return f"summary: {write_summary(folder, summary)}"

@@ -14,7 +14,6 @@ command line. At the end the node writes the run's summary to ``OUT/summary.json
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -31,7 +30,7 @@ from tol_controller.parameters import group
 from tol_evolution.ros.workers import RosWorkers, WorkerError
 from tol_evolution.run.campaign import Campaign
 from tol_evolution.run.config import ConfigError, ExperimentConfig, load_config, validate_mode
-from tol_evolution.run.evolution import SUMMARY_FILE, EvolutionRun, RunError
+from tol_evolution.run.evolution import EvolutionRun, RunError, write_summary
 from tol_evolution.run.pool import PoolSpec
 from tol_sim.outcome import WORKER_LIMITS
 
@@ -141,16 +140,6 @@ def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, spec: PoolSpec, ou
         return run_with_workers(node, cfg, mode, seed, spec, out, resume, print)
 
 
-def write_run_summary(out: str, summary: dict[str, Any]) -> str:
-    """Write the run's summary to ``OUT/summary.json`` as `experiment` writes it (JSON,
-    indented, keys sorted: cli.terminal.write_summary, in the layer above this one) and return
-    the file's path."""
-    path = os.path.join(out, SUMMARY_FILE)
-    with open(path, "w") as f:
-        f.write(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-    return path
-
-
 @dataclass(frozen=True)
 class EvolutionNodeSettings:
     """evolution_node's parameters: the experiment (preset, mode, seed), its run directory
@@ -179,7 +168,7 @@ def node_main(args: list[str] | None = None) -> None:
         validate_mode(s.mode)
         summary = run_with_workers(node, cfg, s.mode, s.seed, s.pool, s.out, s.resume,
                                    node.get_logger().info)
-        path = write_run_summary(s.out, summary)
+        path = write_summary(s.out, summary)
         node.get_logger().info(f"done: best fitness {summary['best_fitness']:.4f}, "
                                f"{summary['trials']} trials; summary: {path}")
     except (RunError, WorkerError, ConfigError, ValueError, FileNotFoundError,

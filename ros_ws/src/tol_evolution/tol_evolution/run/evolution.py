@@ -62,6 +62,14 @@ SUMMARY_FILE = "summary.json"
 RUN_ENTRIES = frozenset({RUN_FILE, LOCK_FILE, SUMMARY_FILE, "bag", "workers"})
 
 
+def write_summary(folder: str | Path, summary: dict[str, Any]) -> Path:
+    """Write a run's or campaign's machine-readable summary to ``folder``/SUMMARY_FILE (JSON,
+    indented, keys sorted) and return the file's path."""
+    path = Path(folder) / SUMMARY_FILE
+    path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    return path
+
+
 class RunError(RuntimeError):
     """A run that cannot start or resume as asked (the message says why)."""
 
