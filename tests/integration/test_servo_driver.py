@@ -117,6 +117,10 @@ class Registers:
         return next((t for t, s in self.states if t >= after and ok(s)), None)
 
 
+def stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
 def matches(state: dict[int, int | None], names, positions) -> bool:
     return all(state[CHANNEL[n]] is not None
                and abs(state[CHANNEL[n]] - expected_count(n, q)) <= 1
@@ -153,12 +157,14 @@ class Rig:
     def __init__(self, c, driver, ctl, bus_log: Path, poses) -> None:
         self.c, self.driver, self.ctl, self.bus_log = c, driver, ctl, bus_log
         self.poses = poses
+        # (the controller's stamp, names, positions): the stamp is when it was published,
+        # however late this process hears of it.
         self.commands: list[tuple[float, list[str], list[float]]] = []
         self.states: list[JointState] = []
         self.diagnostics: list[DiagnosticArray] = []
         c.node.create_subscription(
             JointState, "joint_commands",
-            lambda m: self.commands.append((time.time(), list(m.name), list(m.position))),
+            lambda m: self.commands.append((stamp(m), list(m.name), list(m.position))),
             RELIABLE)
         c.node.create_subscription(JointState, "joint_states", self.states.append, RELIABLE)
         c.node.create_subscription(DiagnosticArray, "diagnostics", self.diagnostics.append,
@@ -202,26 +208,47 @@ def check_walking(rig: Rig) -> None:
     walk = [cmd for cmd in rig.commands if cmd[0] >= start]
     assert len(walk) >= 25, len(walk)
     assert all(n == list(JOINTS) for _, n, _ in walk)
-    missed = []
+    # The driver's ticks, from the stamps of the joint_states it publishes at each one.
+    ticks = sorted(stamp(m) for m in rig.states)
+    if not ticks or ticks[0] > start - 0.1:
+        ticks.insert(0, start - 1.0)      # a driver that had not run yet was stalled too
+    stalls = [(a, b) for a, b in itertools.pairwise(ticks) if b - a > 0.1]
+    missed, excused = [], []
     for (t, names, positions), nxt in itertools.pairwise(walk):
-        window = [s for ts, s in regs.states if t - 0.05 <= ts <= nxt[0] + 0.1]
-        if not any(matches(s, names, positions) for s in window):
-            missed.append((round(t - start, 3), positions))
-    # Each command is held for 125 ms, six servo updates; a driver starved that long on a
-    # loaded machine may skip one, never more.
-    assert len(missed) <= max(1, len(walk) // 20), missed
-    # ... and nothing but commanded pulses is written.
-    for w in regs.writes:
-        if w["t"] < start or w["register"] not in [0x06 + 4 * ch for ch in NEUTRAL]:
+        lo, hi = t - 0.01, nxt[0] + 0.1
+        window = [regs.at(lo)] + [s for ts, s in regs.states if lo <= ts <= hi]
+        if any(matches(s, names, positions) for s in window):
             continue
-        ch = (w["register"] - 0x06) // 4
-        name = next(n for n, c_ in CHANNEL.items() if c_ == ch)
-        k = list(JOINTS).index(name)
-        off = w["data"][2] | (w["data"][3] & 0x0F) << 8
-        recent = [p for t, _, p in rig.commands if w["t"] - 0.4 <= t <= w["t"] + 0.05]
-        assert recent, f"a write with no command before it at {w['t'] - start:.3f} s"
-        assert any(abs(off - expected_count(name, p[k])) <= 1 for p in recent), \
-            (name, off, [expected_count(name, p[k]) for p in recent])
+        # A 50 Hz driver sends the newest command at each tick, so it may skip one that the
+        # next replaced within two ticks (the controller's timer catching up after a delay)
+        # and those that came while it did not run for 100 ms or in the 0.3 s after, when it
+        # works off a queue of commands (starved on a loaded machine: 3 test workers on 2
+        # cores). A command held while the driver ticked and still not sent is a fault.
+        stalled = any(a <= hi and b + 0.3 >= t for a, b in stalls)
+        if nxt[0] - t < 0.04 or stalled:
+            excused.append(round(t - start, 3))
+        else:
+            missed.append(round(t - start, 3))
+    assert not missed, f"commands (s after start) not sent while the driver ran: {missed}; " \
+                       f"excused: {excused}; driver stalls: {stalls}"
+    assert len(walk) - len(excused) >= 15, f"the driver ran too little to judge: {stalls}"
+    # ... and nothing but commanded pulses is written: on each channel the writes are the
+    # commands in their order (a starved driver may send one late or skip some, never one
+    # that was not commanded or one older than the last it sent), or the watchdog's neutral.
+    commands = sorted(rig.commands, key=lambda c: c[0])
+    for name, ch in CHANNEL.items():
+        k, j = list(JOINTS).index(name), 0
+        for w in regs.writes:
+            if w["t"] < start or w["register"] != 0x06 + 4 * ch or w["data"][3] & 0x10:
+                continue
+            off = w["data"][2] | (w["data"][3] & 0x0F) << 8
+            if abs(off - NEUTRAL[ch]) <= 1:
+                continue
+            j = next((i for i in range(j, len(commands)) if commands[i][0] <= w["t"]
+                      and abs(off - expected_count(name, commands[i][2][k])) <= 1), None)
+            assert j is not None, f"{name}: a write of count {off} at " \
+                                  f"{w['t'] - start:.3f} s that no command since the last " \
+                                  f"one sent asks for"
     clamped = [p for _, _, p in walk if not -0.5 <= p[0] <= 0.6]
     assert clamped, "the test should exercise the limits"
     # joint_states carries what was sent: the clamped commands.
