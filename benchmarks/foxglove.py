@@ -20,7 +20,6 @@ import argparse
 import json
 import os
 import re
-import signal
 import socket
 import statistics
 import struct
@@ -38,6 +37,7 @@ from websockets.sync.client import connect
 
 from benchmarks.common import ROS2, option
 from tol_controller.body import brain_file_for, resolve_robot_file
+from tol_controller.processes import stop_group
 
 NAME = "foxglove"
 DURATION = "~3 min"
@@ -72,13 +72,7 @@ class Processes:
 
     def stop(self) -> None:
         for proc, log in reversed(self.procs):
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
-                try:
-                    proc.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                    proc.wait()
+            stop_group(proc, 10.0)
             log.unlink(missing_ok=True)
         self.procs.clear()
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import statistics
 import subprocess
 import time
@@ -28,6 +27,7 @@ from benchmarks.common import (
 )
 from tol_controller.body import Body
 from tol_controller.brain import Brain
+from tol_controller.processes import stop_group
 from tol_evolution.run.fitness import target_point
 from tol_sim.machine_speed import bare_stepping
 from tol_sim.trial import TrialRunner
@@ -95,8 +95,7 @@ class TrialService:
         self._ex.shutdown()
         self._node.destroy_node()
         rclpy.shutdown(context=self._ctx)
-        os.killpg(self._proc.pid, signal.SIGINT)
-        self._proc.wait(timeout=10)
+        stop_group(self._proc, 10.0)
 
 
 def robot_row(name: str, physics: PhysicsSettings, repeats: int, service: TrialService) -> str:

@@ -30,8 +30,8 @@ NO_ROS_NO_PHYSICS = (
     "tol_controller.steering", "tol_controller.controller", "tol_controller.limits",
     "tol_controller.parameters", "tol_controller.servo_model", "tol_controller.msg_schema",
     "tol_controller.yaml_files",
-    "tol_controller.throttle", "tol_controller.frames", "tol_sim.outcome", "tol_sim.requests",
-    "tol_sim.foxglove_graph",
+    "tol_controller.throttle", "tol_controller.frames", "tol_controller.processes",
+    "tol_sim.outcome", "tol_sim.requests", "tol_sim.foxglove_graph",
     "tol_sim.foxglove_layout", "tol_hardware.calibration", "tol_hardware.pca9685",
     "tol_hardware.servo", "tol_evolution.ros.live_progress", "tol_evolution.ros.view",
     "tol_hardware.guard",
@@ -58,7 +58,8 @@ NO_ROS_NO_PHYSICS = (
 # terminal) need no messages either.
 NO_MESSAGE_PACKAGE = (
     "tol_controller.limits", "tol_controller.parameters", "tol_controller.servo_model",
-    "tol_controller.yaml_files", "tol_controller.throttle", "tol_sim.requests",
+    "tol_controller.yaml_files", "tol_controller.throttle", "tol_controller.processes",
+    "tol_sim.requests",
     "tol_sim.foxglove_graph", "tol_sim.foxglove_layout", "tol_hardware.pca9685",
     "tol_evolution.ros.live_progress", "tol_evolution.cli.terminal",
     "tol_evolution.cli.build_sheet", "tol_evolution.cli.export",

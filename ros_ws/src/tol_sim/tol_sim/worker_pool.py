@@ -26,6 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from tol_controller.processes import stop_groups
+
 RESTART_DELAY = 1.0     # s before a dead worker is started again (no busy loop on a crash)
 # sim_node workers one machine may start per core: each is one busy process (~100 MB), so more
 # only compete for the same cores and memory -- and a typo such as --workers 100000 must not
@@ -140,16 +142,7 @@ class Pool:
         return lines
 
     def stop(self) -> None:
-        for proc in self.procs.values():
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
-        end = time.monotonic() + 10.0
-        for proc in self.procs.values():
-            try:
-                proc.wait(timeout=max(0.1, end - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        stop_groups(self.procs.values(), 10.0)
         if self._tmp is not None:
             self._tmp.cleanup()
 

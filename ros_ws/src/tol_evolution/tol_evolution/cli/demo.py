@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -43,6 +42,7 @@ from tol_controller.body import (
 from tol_controller.brain import Brain, load_brain
 from tol_controller.checks import require_number
 from tol_controller.messages import stamp_seconds
+from tol_controller.processes import stop_group
 from tol_controller.steering import heading_error, yaw_from_quaternion
 from tol_evolution.cli.executables import executable
 from tol_evolution.cli.experiment import add_view_options, view_port
@@ -63,12 +63,7 @@ def start(pkg: str, exe: str, *params: str) -> subprocess.Popen:
 
 
 def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+    stop_group(proc, 10.0)
 
 
 def draw(path: list[tuple[float, float, float, float]], target: tuple[float, float],

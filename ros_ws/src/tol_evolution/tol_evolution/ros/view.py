@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import os
 import re
-import signal
 import subprocess
 import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+from tol_controller.processes import stop_group
 from tol_sim.worker_pool import die_with_parent
 
 LAYOUT = "docs/foxglove/tol.layout.json"
@@ -57,15 +57,7 @@ def bridge_executable() -> str:
 
 def stop_bridge(proc: subprocess.Popen, grace: float = 10.0) -> None:
     """SIGINT to the bridge's session, SIGKILL if it has not gone in ``grace`` s."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-            proc.wait(timeout=grace)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        except ProcessLookupError:
-            pass
+    stop_group(proc, grace)
 
 
 def _wait_serving(proc: subprocess.Popen, log_fd: int, timeout: float) -> str:

@@ -30,6 +30,7 @@ from tol_msgs.msg import TrialRequest, WorkerStatus
 from tol_msgs.srv import RunTrials
 
 from tol_controller.messages import body_to_msg, brain_to_msg
+from tol_controller.processes import stop_groups
 from tol_evolution.run.assessment import Batch
 from tol_evolution.run.scheduler import NotServed, Rerouted
 from tol_sim.outcome import SAMPLE_PERIOD, STATUS_INVALID, TrialOutcome, outcome_from_result
@@ -520,12 +521,4 @@ class RosWorkers:
             w.process.wait()
 
     def close(self) -> None:
-        for w in self.workers:
-            if w.process is not None and w.process.poll() is None:
-                os.killpg(w.process.pid, signal.SIGINT)
-        for w in self.workers:
-            if w.process is not None:
-                try:
-                    w.process.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    self._kill(w)
+        stop_groups((w.process for w in self.workers if w.process is not None), 10.0)

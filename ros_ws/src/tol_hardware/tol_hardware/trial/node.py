@@ -43,6 +43,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from tol_controller.messages import stamp_seconds
+from tol_controller.processes import stop_group
 from tol_controller.steering import yaw_from_quaternion
 from tol_evolution.bag.recorder import McapFile
 from tol_hardware.robot_folder import robot_folder
@@ -133,13 +134,7 @@ class Child:
         return lines[-1] if lines else "(no output)"
 
     def stop(self, timeout: float = 10.0) -> None:
-        if self.alive():
-            os.killpg(self.proc.pid, signal.SIGINT)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
+        stop_group(self.proc, timeout)
 
 
 class Recorder:
