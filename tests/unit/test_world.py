@@ -277,6 +277,7 @@ NAN = float("nan")
     ("start_heading", NAN), ("start_heading", "north"),
     ("friction", -0.1), ("friction", NAN), ("gravity", -9.81), ("gravity", float("inf")),
     ("solver_iterations", 0), ("solver_iterations", 2.5),
+    ("solver_residual", -1e-3), ("solver_residual", NAN),
 ])
 def test_physics_settings_reject_bad_values_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -387,3 +388,51 @@ def test_render_returns_an_rgb_image(worlds):
     assert image.shape == (48, 64, 3)
     assert image.dtype == np.uint8
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 1  # not a blank frame
+
+
+def test_the_solver_residual_reaches_pybullet():
+    """A loose residual lets the solver stop early, so the gait's path moves."""
+    from tol_controller.body import brain_file_for, resolve_robot_file
+    from tol_controller.brain import load_brain
+    from tol_sim.trial import TrialRunner
+
+    body_file = resolve_robot_file("lizard")
+    body, brain = load_body(body_file), load_brain(brain_file_for(body_file))
+
+    def end(settings):
+        runner = TrialRunner(settings)
+        try:
+            return tuple(float(v) for v in runner.run(body, brain, (10.0, 0.0), 5.0).path[-1][1:3])
+        finally:
+            runner.close()
+
+    assert end(PhysicsSettings()) != end(PhysicsSettings(solver_residual=0.05))
+
+
+def test_the_solver_residual_default_is_pybullets_own():
+    """Runs recorded before the field existed never set it: PyBullet's default applied, and the
+    field's default must step exactly as that did."""
+    def fall(residual):
+        c = pb.connect(pb.DIRECT)
+        try:
+            pb.setPhysicsEngineParameter(fixedTimeStep=1 / 120, numSolverIterations=20,
+                                         physicsClientId=c)
+            if residual is not None:
+                pb.setPhysicsEngineParameter(solverResidualThreshold=residual,
+                                             physicsClientId=c)
+            pb.setGravity(0, 0, -9.81, physicsClientId=c)
+            pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c),
+                               physicsClientId=c)
+            box = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.05, 0.03, 0.02],
+                                          physicsClientId=c)
+            b = pb.createMultiBody(0.2, box, basePosition=[0, 0, 0.1],
+                                   baseOrientation=pb.getQuaternionFromEuler([0.3, 0.2, 0.1]),
+                                   physicsClientId=c)
+            for _ in range(240):
+                pb.stepSimulation(physicsClientId=c)
+            return pb.getBasePositionAndOrientation(b, physicsClientId=c)
+        finally:
+            pb.disconnect(c)
+
+    assert fall(None) == fall(PhysicsSettings().solver_residual)
+    assert fall(None) != fall(0.05)

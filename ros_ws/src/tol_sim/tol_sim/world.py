@@ -37,6 +37,9 @@ class PhysicsSettings:
     # iterations reference. Runs recorded before keep theirs (every field is in their config).
     physics_rate: float = 120.0          # Hz, physics steps per simulated second
     solver_iterations: int = 20          # constraint solver iterations per step
+    # The solver stops before solver_iterations once every constraint's velocity error is
+    # below this (m/s; PyBullet's solverResidualThreshold, whose default is 1e-7).
+    solver_residual: float = 1e-7
     # Distance (m) at which Bullet keeps contact points; its 0.02 default makes every module
     # hovering within 2 cm of the ground a contact to solve, about 20 % of the step time.
     contact_threshold: float = 0.002
@@ -72,7 +75,7 @@ class PhysicsSettings:
                      "servo_tracking"):
             require_number(name, getattr(self, name), 0, strict=True)
         require_number("start_heading", self.start_heading)
-        for name in ("friction", "gravity"):
+        for name in ("friction", "gravity", "solver_residual"):
             require_number(name, getattr(self, name), 0)
         if self.servo_tracking > self.physics_rate:
             raise ValueError(f"servo_tracking: must be <= physics_rate "
@@ -211,7 +214,8 @@ class World:
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -s.gravity, physicsClientId=c)
         pb.setPhysicsEngineParameter(fixedTimeStep=s.dt, numSolverIterations=s.solver_iterations,
-                                     numSubSteps=0, deterministicOverlappingPairs=1,
+                                     solverResidualThreshold=s.solver_residual, numSubSteps=0,
+                                     deterministicOverlappingPairs=1,
                                      contactBreakingThreshold=s.contact_threshold,
                                      physicsClientId=c)
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
