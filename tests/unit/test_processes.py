@@ -11,15 +11,17 @@ import time
 
 from tol_controller.processes import stop_group, stop_groups
 
-# A child that starts a grandchild (which prints its pid), then waits; with IGNORE set, both
-# ignore SIGINT.
+# A child that starts a grandchild (which prints its pid), then waits; with "ignore" both
+# ignore SIGINT. Each sets its handler itself, as rclpy does: a child started in the background
+# of a non-interactive shell (CI under nohup ... &) inherits SIGINT ignored.
 CHILD = """
 import signal, subprocess, sys, time
-if sys.argv[1] == "ignore":
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+signal.signal(signal.SIGINT, signal.SIG_IGN if sys.argv[1] == "ignore"
+              else signal.default_int_handler)
 grand = subprocess.Popen([sys.executable, "-c",
     "import signal, sys, time\\n"
-    "if sys.argv[1] == 'ignore': signal.signal(signal.SIGINT, signal.SIG_IGN)\\n"
+    "signal.signal(signal.SIGINT, signal.SIG_IGN if sys.argv[1] == 'ignore' "
+    "else signal.SIG_DFL)\\n"
     "time.sleep(60)", sys.argv[1]])
 print(grand.pid, flush=True)
 try:
