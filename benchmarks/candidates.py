@@ -41,7 +41,7 @@ DURATION = "~25 min"
 MEASURES = ("physics candidates vs today's settings: CPU per 50 s trial (interleaved) and "
             "fidelity against the 960 Hz / 30-iteration reference, examples and evolved bodies")
 
-REFERENCE = PhysicsSettings(physics_rate=960.0, solver_iterations=30)
+REFERENCE = PhysicsSettings(physics_rate=960.0, solver_iterations=30, solver_residual=1e-7)
 DEFAULT_CANDIDATES = ("merged:merge_collision_boxes=true",
                       "half-rate:physics_rate=120,solver_iterations=20")
 FIGURES = ("disp", "length", "fitness")

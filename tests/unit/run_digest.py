@@ -26,7 +26,8 @@ from typing import Any
 TINY = {"evolution": {"population": 2, "offspring": 1, "generations": 1},
         "learning": {"population": 3, "iterations": 1},
         "trial": {"duration": 1.0}, "fitness": {"min_progress": 0.002},
-        "physics": {"physics_rate": 240.0, "solver_iterations": 10, "servo_rate": 120.0}}
+        "physics": {"physics_rate": 240.0, "solver_iterations": 10, "solver_residual": 1e-7,
+                    "servo_rate": 120.0}}
 
 
 def _trial(t: Any) -> tuple:

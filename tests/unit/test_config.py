@@ -36,7 +36,8 @@ def test_paper_preset_has_the_papers_values():
                                           lower=-3.0, upper=1.0, clip_initial=False)
     assert cfg.trial == TrialParams(duration=50.0, target_directions_deg=(0.0, 120.0, 240.0),
                                     target_distance=10.0)
-    assert cfg.physics_settings() == PhysicsSettings(physics_rate=120.0, solver_iterations=20,
+    assert cfg.physics_settings() == PhysicsSettings(physics_rate=120.0, solver_iterations=30,
+                                                     solver_residual=1e-3,
                                                      contact_threshold=0.002, friction=1.0,
                                                      servo_gain=0.9 / 0.125, start_heading=90.0)
     assert cfg.controller_settings() == ControllerSettings(control_rate=8.0, integrator="rk4",

@@ -29,5 +29,5 @@ def test_machine_speed_is_a_median_of_positive_wall_times():
 def test_the_machine_speed_workload_is_fixed_not_the_defaults():
     # Its figures of earlier days (0.50 s on 2026-12-21) were taken at 240 Hz, 10 iterations.
     ref = machine_speed.REFERENCE_PHYSICS
-    assert (ref.physics_rate, ref.solver_iterations) == (240.0, 10)
-    assert ref == PhysicsSettings(physics_rate=240.0, solver_iterations=10)
+    assert (ref.physics_rate, ref.solver_iterations, ref.solver_residual) == (240.0, 10, 1e-7)
+    assert ref == PhysicsSettings(physics_rate=240.0, solver_iterations=10, solver_residual=1e-7)

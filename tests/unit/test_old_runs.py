@@ -82,3 +82,21 @@ def test_an_in_process_runner_under_other_physics_than_the_config_is_refused(tmp
         EvolutionRun(cfg, "evolution_learning", 1, tmp_path / "run",
                      InProcessBackend(TrialRunner(PhysicsSettings(physics_rate=480.0))),
                      log=lambda _: None)
+
+
+def test_a_run_recorded_before_solver_residual_existed_replays_and_resumes_with_pybullets_own(
+        old_run):
+    """Runs recorded before issue 24's last increment have no physics.solver_residual: they
+    stepped with PyBullet's 1e-7, not today's default, and must read back as that."""
+    from tol_evolution.run.config import load_recorded_config, same_config
+
+    out, run = old_run
+    recorded = json.loads((out / RUN_FILE).read_text())["config"]
+    assert recorded["physics"]["solver_residual"] == 1e-7
+    del recorded["physics"]["solver_residual"]
+    assert PhysicsSettings().solver_residual != 1e-7
+    assert load_recorded_config(recorded).physics_settings() == run_config(run).physics_settings()
+    assert same_config(recorded, run_config(run))
+    # a config of today's (not recorded) is read with today's default
+    assert load_config(recorded).physics_settings().solver_residual == \
+        PhysicsSettings().solver_residual

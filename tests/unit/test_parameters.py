@@ -165,14 +165,14 @@ def table(cls) -> dict[str, tuple[Any, str]]:
 def test_sim_node_parameters():
     from tol_sim.sim_node import SimNodeSettings
 
-    physics = {"physics_rate": 120.0, "solver_residual": 1e-7, "contact_threshold": 0.002,
+    physics = {"physics_rate": 120.0, "solver_residual": 1e-3, "contact_threshold": 0.002,
                "friction": 1.0,
                "servo_gain": 0.9 / 0.125, "servo_rate": 120.0, "servo_tracking": 120.0,
                "max_effort": 0.1766, "max_velocity": 5.236, "joint_limit": math.radians(45),
                "gravity": 9.81, "start_heading": 90.0, "max_speed": 5.0, "max_height": 1.0}
     assert table(SimNodeSettings) == {
         "robot": ("lizard", "str"), **{k: (v, "number") for k, v in physics.items()},
-        "solver_iterations": (20, "int"), "merge_collision_boxes": (False, "bool"),
+        "solver_iterations": (30, "int"), "merge_collision_boxes": (False, "bool"),
         "control_rate": (8.0, "float"),
         "integrator": ("rk4", "str"), "steering_exponent": (7.0, "float"),
         "real_time_factor": (1.0, "float"), "lockstep": (False, "bool"),

@@ -262,7 +262,8 @@ def test_a_huge_gravity_is_reported_by_health_not_raised(worlds):
 
 def test_default_physics_settings():
     s = PhysicsSettings()
-    assert s.physics_rate == 120.0 and s.dt == 1 / 120 and s.solver_iterations == 20
+    assert s.physics_rate == 120.0 and s.dt == 1 / 120 and s.solver_iterations == 30
+    assert s.solver_residual == 1e-3
     assert s.joint_limit == JOINT_LIMIT
 
 
@@ -409,9 +410,11 @@ def test_the_solver_residual_reaches_pybullet():
     assert end(PhysicsSettings()) != end(PhysicsSettings(solver_residual=0.05))
 
 
-def test_the_solver_residual_default_is_pybullets_own():
+def test_the_solver_residual_of_runs_before_it_existed_is_pybullets_own():
     """Runs recorded before the field existed never set it: PyBullet's default applied, and the
-    field's default must step exactly as that did."""
+    value they are read back with (BEFORE_THEY_EXISTED) must step exactly as that did."""
+    from tol_evolution.run.config import BEFORE_THEY_EXISTED
+
     def fall(residual):
         c = pb.connect(pb.DIRECT)
         try:
@@ -434,5 +437,5 @@ def test_the_solver_residual_default_is_pybullets_own():
         finally:
             pb.disconnect(c)
 
-    assert fall(None) == fall(PhysicsSettings().solver_residual)
+    assert fall(None) == fall(BEFORE_THEY_EXISTED["physics"]["solver_residual"])
     assert fall(None) != fall(0.05)

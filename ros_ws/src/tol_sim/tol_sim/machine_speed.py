@@ -8,7 +8,7 @@ few repeats for the spider under REFERENCE_PHYSICS, in seconds: ``./scripts/run`
 beside its own time, so a slow machine can be told from a slow program (docs/physics.md gives
 the figures of earlier days: 0.224 s on a fast day, 0.50 s on 2026-12-21). The workload is
 fixed -- 240 Hz, 10 solver iterations, the defaults when those figures were taken -- so that it
-measures the machine, whatever the defaults become (120 Hz, 20 iterations since issue 24).
+measures the machine, whatever the defaults become (since issue 24: 120 Hz, at most 30 iterations).
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ from tol_sim.world import PhysicsSettings, World
 
 TRIAL_SECONDS = 50.0
 CONTROL_PERIOD = 0.125
-REFERENCE_PHYSICS = PhysicsSettings(physics_rate=240.0, solver_iterations=10)
+REFERENCE_PHYSICS = PhysicsSettings(physics_rate=240.0, solver_iterations=10,
+                                    solver_residual=1e-7)
 
 
 def bare_stepping(body: Body, physics: PhysicsSettings) -> Callable[[], None]:

@@ -32,14 +32,16 @@ START_HEADING_DEG = 90.0
 class PhysicsSettings:
     """Named physics parameters; see docs/physics.md for why these defaults."""
 
-    # 120 Hz with 20 solver iterations (issue 24, docs/physics.md "The cheaper step"): 1.5-1.7x
-    # cheaper than the 240 Hz / 10 iterations before it, and as close to the 960 Hz / 30
-    # iterations reference. Runs recorded before keep theirs (every field is in their config).
+    # 120 Hz with up to 30 solver iterations, stopped at a 1 mm/s residual (issue 24,
+    # docs/physics.md "Candidate 3"): 1.4x cheaper than the 240 Hz / 10 iterations before it on
+    # evolved bodies (1.5x on the examples), within the 960 Hz / 30 iterations reference's
+    # spread as often, and ranking brains as it does. Runs recorded before keep theirs (every
+    # field is in their config; one without solver_residual ran with PyBullet's 1e-7).
     physics_rate: float = 120.0          # Hz, physics steps per simulated second
-    solver_iterations: int = 20          # constraint solver iterations per step
+    solver_iterations: int = 30          # constraint solver iterations per step, at most
     # The solver stops before solver_iterations once every constraint's velocity error is
-    # below this (m/s; PyBullet's solverResidualThreshold, whose default is 1e-7).
-    solver_residual: float = 1e-7
+    # below this (m/s; PyBullet's solverResidualThreshold, whose own default is 1e-7).
+    solver_residual: float = 1e-3
     # Distance (m) at which Bullet keeps contact points; its 0.02 default makes every module
     # hovering within 2 cm of the ground a contact to solve, about 20 % of the step time.
     contact_threshold: float = 0.002

@@ -476,13 +476,34 @@ def same_run_file(recorded: Any, expected: Mapping[str, Any], cfg: ExperimentCon
             and same_config(recorded.get("config"), cfg))
 
 
+# Settings that a run's recorded config lacks when it was recorded before they existed, with the
+# value the code used then. Today's default may differ (solver_residual: PyBullet's own 1e-7
+# until issue 24 made 1e-3 the default), and an old run must replay and resume as it was made.
+BEFORE_THEY_EXISTED: Mapping[str, Mapping[str, Any]] = MappingProxyType(
+    {"physics": MappingProxyType({"solver_residual": 1e-7})})
+
+
+def load_recorded_config(recorded: Mapping[str, Any]) -> ExperimentConfig:
+    """A config a run recorded (its bag's /config, its run.json), validated as load_config does;
+    a setting it lacks takes the value it had before the setting existed (BEFORE_THEY_EXISTED),
+    else its default."""
+    if not isinstance(recorded, Mapping):
+        raise ConfigError(f"the recorded config: must be a mapping, got "
+                          f"{type(recorded).__name__}")
+    tree = dict(recorded)
+    for section, values in BEFORE_THEY_EXISTED.items():
+        if isinstance(tree.get(section), Mapping):
+            tree[section] = {**values, **tree[section]}
+    return load_config(tree)
+
+
 def same_config(recorded: Any, cfg: ExperimentConfig) -> bool:
     """Whether a config recorded by a run (its run.json) is ``cfg``: read back through
-    load_config first, so a run recorded before a setting existed (it takes the setting's
-    default) still counts as the same."""
+    load_recorded_config first, so a run recorded before a setting existed (it takes the value
+    the setting had then) still counts as the same."""
     if recorded == config_to_dict(cfg):
         return True
     try:
-        return config_to_dict(load_config(recorded)) == config_to_dict(cfg)
+        return config_to_dict(load_recorded_config(recorded)) == config_to_dict(cfg)
     except (ConfigError, TypeError, ValueError):
         return False

@@ -30,7 +30,7 @@ from tol_controller.urdf import to_urdf
 from tol_evolution.bag.reader import RunRecords
 from tol_evolution.bag.recorder import McapFile
 from tol_evolution.bag.records import body_from_record, body_record_of
-from tol_evolution.run.config import ExperimentConfig, load_config
+from tol_evolution.run.config import ExperimentConfig, load_recorded_config
 from tol_evolution.run.fitness import target_point
 from tol_sim.outcome import SAMPLE_PERIOD, TrialOutcome, path_array
 from tol_sim.state import clock_msg, command_msg, joint_state_msg, odom_msg
@@ -109,7 +109,7 @@ def run_config(run: RunRecords) -> ExperimentConfig:
     meta = run.config or {}
     if "config" not in meta:
         raise ReplayError(f"{run.path}: the bag holds no /config record (not a run bag?)")
-    return load_config(meta["config"])
+    return load_recorded_config(meta["config"])
 
 
 def best_robot(run: RunRecords) -> Any:

@@ -36,10 +36,11 @@ trial:
   target_directions_deg: [0.0, 120.0, 240.0]
   target_distance: 10.0  # m
 physics:                 # tol_sim.world.PhysicsSettings (docs/physics.md)
-  physics_rate: 120.0    # Hz, with 20 solver iterations (240 Hz and 10 until issue 24)
+  physics_rate: 120.0    # Hz, with 30 solver iterations at most (240 Hz and 10 until issue 24)
   servo_gain: 7.2        # 1/s: the authors' servo, joint velocity = 0.9 error / 0.125 s
   start_heading: 90.0    # deg: the authors' robot faced world +y (targets at -90, +30, +150)
-  solver_iterations: 20
+  solver_iterations: 30
+  solver_residual: 0.001 # m/s: the solver stops early below it (PyBullet's 1e-7 until issue 24)
   contact_threshold: 0.002
   friction: 1.0
 controller:              # tol_controller.controller.ControllerSettings
