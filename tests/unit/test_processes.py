@@ -16,18 +16,16 @@ from tol_controller.processes import stop_group, stop_groups
 # of a non-interactive shell (CI under nohup ... &) inherits SIGINT ignored.
 CHILD = """
 import signal, subprocess, sys, time
+# exit code 3 says the SIGINT was handled, wherever it lands (even before the sleep below)
 signal.signal(signal.SIGINT, signal.SIG_IGN if sys.argv[1] == "ignore"
-              else signal.default_int_handler)
+              else lambda *_: sys.exit(3))
 grand = subprocess.Popen([sys.executable, "-c",
     "import signal, sys, time\\n"
     "signal.signal(signal.SIGINT, signal.SIG_IGN if sys.argv[1] == 'ignore' "
     "else signal.SIG_DFL)\\n"
     "time.sleep(60)", sys.argv[1]])
 print(grand.pid, flush=True)
-try:
-    time.sleep(60)
-except KeyboardInterrupt:
-    sys.exit(3)
+time.sleep(60)
 """
 
 
