@@ -30,7 +30,7 @@ from tol_msgs.msg import TrialRequest, WorkerStatus
 from tol_msgs.srv import RunTrials
 
 from tol_controller.messages import body_to_msg, brain_to_msg
-from tol_controller.processes import stop_groups
+from tol_controller.processes import signal_group, stop_groups
 from tol_evolution.run.assessment import Batch
 from tol_evolution.run.scheduler import NotServed, Rerouted
 from tol_sim.outcome import SAMPLE_PERIOD, STATUS_INVALID, TrialOutcome, outcome_from_result
@@ -513,11 +513,8 @@ class RosWorkers:
         self._start(w)
 
     def _kill(self, w: _Worker) -> None:
-        if w.process is not None and w.process.poll() is None:
-            try:
-                os.killpg(w.process.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+        if w.process is not None:
+            signal_group(w.process, signal.SIGKILL)
             w.process.wait()
 
     def close(self) -> None:
