@@ -32,8 +32,9 @@ def test_the_lizard_walks_toward_its_target_on_the_twin(ros_domain, tmp_path):
     body = load_body(folder / "lizard.json")
     (folder / "lizard.calibration.yaml").write_text(calibration_text(default_calibration(body)))
     out = tmp_path / "trial"
-    # a camera over the way toward 0 deg (and the floor marker), 640 px: cheaper to track
-    camera = ["--pixels", "640", "--view", "2.6", "--camera-centre", "0.25", "0"]
+    # a camera over the way toward 0 deg (and the floor marker): the default's 2.75 mm a
+    # pixel (the core marker's cells 3.9 px) over less floor, cheaper to render and track
+    camera = ["--pixels", "960", "--view", "2.6", "--camera-centre", "0.25", "0"]
     proc = subprocess.run(
         [str(ROS2), "run", "tol_hardware", "trial", "--robot", str(folder), "--twin",
          "--direction", "0", "--duration", "30", "--out", str(out),

@@ -180,3 +180,36 @@ def test_a_turned_floor_marker_is_the_world_frame_the_tracker_reports():
     # the same orientation (q or -q), to the tracker's few degrees of tilt from a small marker
     sign = 1.0 if np.dot(pose.quaternion, q) >= 0 else -1.0
     assert pose.quaternion == pytest.approx(tuple(sign * v for v in q), abs=0.06)
+
+
+def markers_missed(pixels: int | None = None) -> list[tuple[tuple[float, float], float]]:
+    """The lizard at rest at two places and every 2.5 deg of heading, seen by the twin's
+    camera (its default size unless ``pixels``): the poses where the tracker finds no core."""
+    import pybullet as pb
+    desk = Desk(load_body(resolve_robot_file("lizard")))
+    camera = OverheadCamera() if pixels is None else OverheadCamera(pixels=pixels)
+    position, rotation = desk.reference_pose()
+    renderer = DeskRenderer(camera, PlacedMarker(0, 0.15, position, rotation), 1, 0.065)
+    tracker = MarkerTracker(camera_from_dict(camera.camera_info()))
+    world, z = desk.world, float(desk.world.core_pose()[0][2])
+    missed = []
+    try:
+        for xy in ((0.013, 0.031), (0.5, 0.4)):
+            for heading in np.arange(0.0, 360.0, 2.5):
+                turn = pb.getQuaternionFromEuler([0, 0, math.radians(heading)])
+                pb.resetBasePositionAndOrientation(world.robot, [*xy, z], turn,
+                                                   physicsClientId=world._client)
+                boxes, core, core_rotation, core_box = desk.scene()
+                image = renderer.render(boxes, core, core_rotation, desk.core_top, core_box)
+                if tracker.locate(image) is None:
+                    missed.append((xy, float(heading)))
+    finally:
+        desk.close()
+    return missed
+
+
+def test_the_twins_camera_sees_the_core_marker_at_every_heading():
+    # A robot that stops where its marker is not seen gets no pose, so its controller holds
+    # neutral and it never moves into view again. The twin lost the lizard this way at its
+    # old 1024 px, whose 2.5 px marker cells are missed at 5 of these 288 poses.
+    assert markers_missed() == []

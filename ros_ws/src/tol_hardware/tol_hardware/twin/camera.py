@@ -4,6 +4,9 @@
 vertical through ``centre`` (x, y in the desk frame: the twin's PyBullet world), seeing a
 floor square ``view`` m a side; image x along desk +x, image y along desk -y; no lens
 distortion. ``camera_info()`` is its ROS camera_info YAML, which aruco_pose_node reads.
+The default, 1600 px over 4.4 m (a 1600 x 1200 camera's width), gives the 65 mm core marker
+cells of 3.9 px. At 1024 px (2.5 px cells) the tracker missed the lizard's marker in 1 frame
+of 50 at rest, at some headings in every frame (tests/unit/test_twin_loop.py).
 
 ``DeskRenderer`` draws a grey (mono8) frame: a floor with a mild texture, the reference marker
 lying on it, every module of the robot as the outline of its box (filled in its module's grey,
@@ -33,7 +36,7 @@ NOISE_FRAMES = 8
 
 @dataclass(frozen=True)
 class OverheadCamera:
-    pixels: int = 1024
+    pixels: int = 1600
     view: float = 4.4                        # m of floor seen a side
     height: float = 3.0                      # m above the floor
     centre: tuple[float, float] = (0.0, 0.0)

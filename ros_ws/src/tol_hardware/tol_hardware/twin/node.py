@@ -60,7 +60,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--latency", type=float, default=0.05, help="s from exposure to publishing")
     ap.add_argument("--noise", type=float, default=2.0, help="sensor noise, grey levels (2)")
     ap.add_argument("--blur", type=float, default=0.6, help="blur, px (0.6)")
-    ap.add_argument("--pixels", type=int, default=1024, help="image side, px (1024)")
+    ap.add_argument("--pixels", type=int, default=1600, help="image side, px (1600: the core "
+                    "marker's cells 3.9 px; fewer than 3 are missed at some headings)")
     ap.add_argument("--view", type=float, default=4.4, help="floor seen, m a side (4.4)")
     ap.add_argument("--camera-height", type=float, default=3.0, help="m above the floor (3)")
     ap.add_argument("--camera-centre", type=float, nargs=2, default=(0.0, 0.0),
