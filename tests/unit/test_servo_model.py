@@ -48,6 +48,34 @@ def test_commands_are_clamped_to_the_joint_limit_and_a_value_that_is_not_a_numbe
     assert servo.commands == [0.5, -0.5, 0.0, 0.25]
 
 
+def test_commands_are_the_numbers_numpy_clipping_gives_bit_for_bit():
+    rng = np.random.default_rng(7)
+    values = np.concatenate([rng.normal(0, 2, 200), [math.inf, -math.inf, math.nan, -0.0,
+                                                    JOINT_LIMIT, np.nextafter(JOINT_LIMIT, 9)]])
+    servo = FirstOrderServo(len(values))
+    for given in (values, values.tolist(), list(values.astype(np.float32))):
+        servo.command(given)
+        expected = np.clip(np.nan_to_num(np.asarray(given, dtype=float)), -JOINT_LIMIT,
+                           JOINT_LIMIT).tolist()
+        assert [v.hex() for v in servo.commands] == [v.hex() for v in expected]
+        assert all(type(v) is float for v in servo.commands)
+
+
+def test_step_ramp_is_step_with_the_ramps_midpoint_and_slope_bit_for_bit():
+    a, b = FirstOrderServo(3), FirstOrderServo(3)
+    for servo in (a, b):
+        servo.reset([0.1, -0.2, 0.0])
+    for k in range(40):
+        command = [math.sin(k / 5), -0.9, 0.3 * math.cos(k)]
+        a.command(command)
+        b.command(command)
+        middle, slope = a.step_ramp()
+        deltas = b.step()
+        assert middle == [r + d / 2 for r, d in zip(b.start, deltas)]
+        assert slope == [d / b.period for d in deltas]
+        assert (a.start, a.deltas, a.positions) == (b.start, b.deltas, b.positions)
+
+
 def test_the_ramp_joins_the_last_periods_start_to_its_end():
     servo = FirstOrderServo(2)
     servo.reset([0.1, -0.2])

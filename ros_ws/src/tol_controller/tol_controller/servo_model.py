@@ -68,9 +68,21 @@ class FirstOrderServo:
     def command(self, positions: Iterable[float] | np.ndarray) -> None:
         """Commands (rad) for the servos, clamped to +-joint_limit (not a number: 0); they
         move toward them from the next ``step`` on."""
-        limit = self.joint_limit
-        self.commands = np.clip(np.nan_to_num(np.asarray(positions, dtype=float)),
-                                -limit, limit).tolist()
+        limit, low = self.joint_limit, -self.joint_limit
+        values = positions.tolist() if isinstance(positions, np.ndarray) else positions
+        commands = []
+        # In plain floats, as np.clip(np.nan_to_num(...)) gives them, at a fifth of its cost
+        # (the trial loop commands every control tick).
+        for v in values:
+            v = float(v)
+            if v != v:
+                v = 0.0
+            elif v > limit:
+                v = limit
+            elif v < low:
+                v = low
+            commands.append(v)
+        self.commands = commands
 
     def step(self) -> list[float]:
         """Move every servo over one period; returns the moves (rad), ``deltas``."""
@@ -89,6 +101,26 @@ class FirstOrderServo:
             positions.append(r + d)
         self.start, self.deltas, self.positions = start, deltas, positions
         return deltas
+
+    def step_ramp(self) -> tuple[list[float], list[float]]:
+        """``step``, returning the period's ramp instead of its moves: each servo's midpoint
+        (rad) and slope (rad/s), what the simulator's motors track. One pass, the same numbers
+        as ``step`` then ``ramp(0.5)`` and ``deltas`` / period."""
+        cap, low, decay, period = self.cap, -self.cap, self.decay, self.period
+        start = self.positions
+        deltas, positions, middle, slope = [], [], [], []
+        for u, r in zip(self.commands, start):
+            d = (u - r) * decay
+            if d > cap:
+                d = cap
+            elif d < low:
+                d = low
+            deltas.append(d)
+            positions.append(r + d)
+            middle.append(r + d / 2)
+            slope.append(d / period)
+        self.start, self.deltas, self.positions = start, deltas, positions
+        return middle, slope
 
     def ramp(self, fraction: float) -> list[float]:
         """The servos' positions ``fraction`` (0..1, clamped) of the way through the last

@@ -346,12 +346,8 @@ class World:
         step), which would make the servo depend on the physics rate."""
         if not self.joint_indices:
             return
-        servo = self._servo
-        start, deltas = servo.positions, servo.step()
-        period = servo.period
         # r over the period is a ramp: track its midpoint, with its slope as feedforward.
-        middle = [r + d / 2 for r, d in zip(start, deltas)]
-        velocity = [d / period for d in deltas]
+        middle, velocity = self._servo.step_ramp()
         # PyBullet applies positionGain per step: the velocity it asks for is gain x error / dt
         # + the target velocity (velocityGain 1), hence servo_tracking x dt.
         pb.setJointMotorControlArray(self.robot, self.joint_indices, pb.POSITION_CONTROL,
