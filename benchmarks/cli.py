@@ -29,15 +29,17 @@ from benchmarks import (
     speed,
     split,
     twin,
+    versions,
     video,
 )
 from benchmarks.common import Benchmark, HelpFormatter
 
 MODULES = (speed, rates, gaits, loop, split, candidates, video, orchestration, hosts,
-           scheduler, campaign_gain, foxglove, robot_inputs, twin)
+           scheduler, campaign_gain, foxglove, robot_inputs, twin, versions)
 BENCHMARKS: tuple[Benchmark, ...] = tuple(Benchmark.of(m) for m in MODULES)
 HELPER_MODULES = frozenset({"__main__", "bodies", "cli", "common", "fake_workers",
-                            "scheduler_costs", "scheduler_profile"})
+                            "scheduler_costs", "scheduler_profile",
+                            "version_worker"})
 DEFAULT = BENCHMARKS[0]
 
 EPILOG = f"""\
