@@ -86,8 +86,10 @@ def trajectory_figure(groups: dict[str, list[RunData]], out_dir: Path) -> Figure
             ax.set_aspect("equal")
             ax.set_xlabel("x (m)")
             ax.set_ylabel("y (m)")
-            ax.set_title(f"({LETTERS[k]}) {mode_label(mode)}, target {math.degrees(d):.0f}°",
-                         fontsize=9)
+            title = f"({LETTERS[k]}) {mode_label(mode)}, target {math.degrees(d):.0f}°"
+            if len(title) > 45:       # a long arm name: the target on its own line
+                title = title.replace(", target", ",\ntarget")
+            ax.set_title(title, fontsize=9)
             k += 1
             ends = np.array([p[-1, 1:3] - p[0, 1:3] for p in pl if len(p)]).reshape(-1, 2)
             unit = np.array([math.cos(d), math.sin(d)])
