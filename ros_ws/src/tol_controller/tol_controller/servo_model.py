@@ -86,26 +86,14 @@ class FirstOrderServo:
 
     def step(self) -> list[float]:
         """Move every servo over one period; returns the moves (rad), ``deltas``."""
-        cap, low, decay = self.cap, -self.cap, self.decay
-        start = self.positions
-        deltas, positions = [], []
-        # One pass, comparisons instead of min/max calls: the same numbers (the commands are
-        # never NaN), a third cheaper in the trial loop's hot path.
-        for u, r in zip(self.commands, start):
-            d = (u - r) * decay
-            if d > cap:
-                d = cap
-            elif d < low:
-                d = low
-            deltas.append(d)
-            positions.append(r + d)
-        self.start, self.deltas, self.positions = start, deltas, positions
-        return deltas
+        self.step_ramp()
+        return self.deltas
 
     def step_ramp(self) -> tuple[list[float], list[float]]:
-        """``step``, returning the period's ramp instead of its moves: each servo's midpoint
-        (rad) and slope (rad/s), what the simulator's motors track. One pass, the same numbers
-        as ``step`` then ``ramp(0.5)`` and ``deltas`` / period."""
+        """Move every servo over one period (``start``, ``deltas``, ``positions``); returns the
+        period's ramp: each servo's midpoint (rad) and slope (rad/s), what the simulator's
+        motors track. One pass, in plain floats: comparisons instead of min/max calls (the
+        commands are never NaN), the trial loop's hot path."""
         cap, low, decay, period = self.cap, -self.cap, self.decay, self.period
         start = self.positions
         deltas, positions, middle, slope = [], [], [], []
