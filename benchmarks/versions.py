@@ -24,6 +24,7 @@ import argparse
 import json
 import statistics
 import subprocess
+import sys
 import tarfile
 import tempfile
 from pathlib import Path
@@ -66,8 +67,9 @@ def tree_of(rev: str, into: Path) -> Path:
 class Worker:
     def __init__(self, label: str, src: Path) -> None:
         self.label = label
-        self.proc = subprocess.Popen(["python", str(WORKER), str(src)], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, text=True, cwd=str(src))
+        self.proc = subprocess.Popen([sys.executable, str(WORKER), str(src)],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     cwd=str(src))
         ready = json.loads(self.proc.stdout.readline() or "{}")
         if "ready" not in ready:
             raise SystemExit(f"{label}: the worker did not start (its errors are above)")
