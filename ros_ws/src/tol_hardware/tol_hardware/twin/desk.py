@@ -72,9 +72,7 @@ class TwinWorld(World):
             measured = self.joint_states()[0]
             servo.positions = [p if on else float(q)
                                for p, q, on in zip(servo.positions, measured, self.powered)]
-        start, deltas = servo.positions, servo.step()
-        middle = [r + d / 2 for r, d in zip(start, deltas)]
-        velocity = [d / servo.period for d in deltas]
+        middle, velocity = servo.step_ramp()
         gains = [s.servo_tracking * s.dt if on else 0.0 for on in self.powered]
         forces = [s.max_effort if on else RELAXED_FRICTION for on in self.powered]
         velocity = [v if on else 0.0 for v, on in zip(velocity, self.powered)]
