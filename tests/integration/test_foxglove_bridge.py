@@ -27,6 +27,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosproc import ROOT, NodeProcess, client, nodes
 from std_msgs.msg import Int32, String
 from visualization_msgs.msg import MarkerArray
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from tol_sim.foxglove_graph import message_definition
@@ -124,10 +125,27 @@ class FoxgloveClient:
                 self.handle(self.ws.recv(timeout=0.02))
             except TimeoutError:
                 pass
+            except ConnectionClosed as exc:
+                raise AssertionError(
+                    f"the bridge closed the connection ({exc}) before {what}; channels "
+                    f"{sorted(self.topics())}, subscriptions {self.subscriptions}, frames "
+                    f"{ {k: len(v) for k, v in self.frames.items()} }, statuses "
+                    f"{self.statuses[-5:]}") from None
             if self._retry:
                 self._resubscribe()
             for _ in range(10 if ros is not None else 0):    # keep up with the topics
                 ros.executor.spin_once(timeout_sec=0)
+
+    def drain(self, timeout: float) -> None:
+        """Receive what is left until the server closes the connection (or ``timeout``)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                self.handle(self.ws.recv(timeout=0.1))
+            except TimeoutError:
+                pass
+            except ConnectionClosed:
+                return
 
     def subscribe(self, *topics: str) -> None:
         subs = []

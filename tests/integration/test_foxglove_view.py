@@ -5,7 +5,8 @@ end.
 A Foxglove WebSocket client (test_foxglove_bridge's, decoding with rosbags from the schema the
 bridge advertised) connects to the address the command printed. The experiment waits for a
 worker (``--discover --min-workers 1``) until the client has subscribed to ``generations``, so
-its first generation is sent while the client listens; the one decoded must be the bag's. A
+its first generation is sent while the client listens; the ones decoded, up to the run's last,
+must be the bag's. A
 campaign's runs publish under their own names (``/evolution_only_seed1/generations``).
 """
 
@@ -95,18 +96,21 @@ def test_experiment_view_serves_its_generations_to_a_foxglove_client(ros_domain,
         with nodes(ros_domain, worker):
             fg.pump(lambda: fg.count("/generations") >= 1, 120.0, "a generation over the "
                     "WebSocket")
-            first = fg.received("/generations")[0]
             assert proc.wait(timeout=120) == 0, proc.stderr.read()[-3000:]
         assert lines.rest(30)[-1] == f"summary: {out / 'summary.json'}"
+        # The run's last generation too, published just before the run ended: the experiment
+        # waits for the bridge to have it, and the bridge serves a moment longer (view.LINGER).
+        fg.drain(30.0)
+        seen = fg.received("/generations")
     finally:
         if fg is not None:
             fg.close()
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    recorded = read_run(out).generations[0]
-    assert (first.generation, list(first.population), first.max_fitness) == (
-        recorded.generation, list(recorded.population), recorded.max_fitness)
+    recorded = read_run(out).generations
+    assert [(g.generation, list(g.population), g.max_fitness) for g in seen] == [
+        (g.generation, list(g.population), g.max_fitness) for g in recorded]
     assert refused(port), "the bridge still serves after the experiment ended"
 
 

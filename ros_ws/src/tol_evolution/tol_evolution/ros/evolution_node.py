@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Callable, Iterator
+import time
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,6 +33,7 @@ import rclpy
 from geometry_msgs.msg import PoseStamped
 from mcap_ros2._dynamic import serialize_dynamic
 from nav_msgs.msg import Path as NavPath
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -108,6 +110,9 @@ def worker_pool(node: Node, cfg: ExperimentConfig, spec: PoolSpec, log_dir: str,
 PUBLISHED = {"/generations": GenerationSummary, "/individuals": Individual}
 
 
+FLUSH_TIMEOUT = 5.0
+
+
 class ProgressTopics:
     """A run's progress on ROS: its /generations and /individuals records published as they
     are written (raw CDR, as the bag holds them), and best_path_K for each target K."""
@@ -137,6 +142,23 @@ class ProgressTopics:
         if topic == "/individuals" and self.best.individual(message):
             for k, pub in enumerate(self._paths):
                 pub.publish(path_msg(self.best.paths.get(k)))
+
+    @property
+    def publishers(self) -> list[Any]:
+        return [*self._pubs.values(), *self._paths]
+
+
+def flush(topics: Iterable[ProgressTopics], timeout: float = FLUSH_TIMEOUT) -> bool:
+    """Wait, at most ``timeout`` s in all, until every subscriber (a Foxglove bridge among
+    them) has acknowledged what ``topics`` published: at the end of a run, before the view
+    stops. False if one had not by then (the runs are recorded either way). Fast DDS acknowledges
+    on its writers' heartbeat (every 3 s by default), so this takes up to 3 s when a reader is
+    matched, none when none is."""
+    deadline, acked = time.monotonic() + timeout, True
+    for pub in [p for t in topics for p in t.publishers]:
+        left = max(0.0, deadline - time.monotonic())
+        acked = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+    return acked
 
 
 def path_msg(path: Any) -> NavPath:
@@ -226,10 +248,11 @@ def run_namespace(name: str) -> str:
     return token if token[:1].isalpha() else f"run_{token}"
 
 
-def publish_runs(node: Node, campaign: Campaign) -> list[str]:
+def publish_runs(node: Node, campaign: Campaign) -> dict[str, ProgressTopics]:
     """Every claimed run of ``campaign`` publishes its progress under ``/<run>/`` (ProgressTopics
-    with that prefix): its bag writer is teed as PublishedRun's is. Returns the namespaces."""
-    spaces = []
+    with that prefix): its bag writer is teed as PublishedRun's is. Returns the namespaces
+    and their topics."""
+    spaces = {}
     for r in campaign.runs:
         ns = run_namespace(r.out.name)
         topics = ProgressTopics(node, len(r.cfg.trial.target_directions_deg), f"{ns}/")
@@ -240,7 +263,7 @@ def publish_runs(node: Node, campaign: Campaign) -> list[str]:
             return _Tee(prepare(), topics.record, log)
 
         r.run._prepare = teed
-        spaces.append(f"/{ns}")
+        spaces[f"/{ns}"] = topics
     return spaces
 
 
@@ -253,14 +276,17 @@ def campaign_over_ros(campaign: Campaign, spec: PoolSpec, ros_args: list[str],
     try:
         with ros_node("campaign", ros_args) as node, (
                 nullcontext() if view_port is None else foxglove_view(view_port)):
-            if view_port is not None:
-                spaces = publish_runs(node, campaign)
-                campaign.log(f"progress topics: {spaces[0]}/generations ... "
-                             f"{spaces[-1]}/generations ({len(spaces)} runs)")
+            spaces = {} if view_port is None else publish_runs(node, campaign)
+            if spaces:
+                names = list(spaces)
+                campaign.log(f"progress topics: {names[0]}/generations ... "
+                             f"{names[-1]}/generations ({len(names)} runs)")
             with worker_pool(node, campaign.cfg, spec, str(campaign.out / "workers"),
                              campaign.log) as pool:
                 campaign.backend = pool
-                return campaign.run()
+                summary = campaign.run()
+            flush(spaces.values())  # the view's bridge has every run's last generation
+            return summary
     finally:
         campaign.release()
 
@@ -273,7 +299,9 @@ def run_over_ros(cfg: ExperimentConfig, mode: str, seed: int, spec: PoolSpec, ou
     with ros_node("experiment", ros_args) as node, (
             nullcontext() if view_port is None else foxglove_view(view_port)):
         topics = ProgressTopics(node, len(cfg.trial.target_directions_deg))
-        return run_with_workers(node, cfg, mode, seed, spec, out, resume, print, topics)
+        summary = run_with_workers(node, cfg, mode, seed, spec, out, resume, print, topics)
+        flush([topics])     # the view's bridge has the last generation before it stops
+        return summary
 
 
 @dataclass(frozen=True)

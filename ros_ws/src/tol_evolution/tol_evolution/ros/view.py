@@ -4,8 +4,12 @@ The bridge is a child process started as the commands start their ``sim_node`` w
 (tol_sim.worker_pool: a session of its own, killed when its starter dies, even by kill -9), in
 the same ROS domain. Once it serves, the command prints one line to paste into Foxglove
 (view_line); at the end of the block, Ctrl-C included, the bridge is stopped (SIGINT, then
-SIGKILL after 10 s). A bridge that cannot start (its port taken, say) is ViewError, with the
-bridge's own one-line reason. Nothing here uses rclpy.
+SIGKILL after 10 s). After a block that ended normally it serves ``linger`` seconds longer
+first: the bridge relays what was published last (a run's final generation) on its own time,
+and a bridge stopped at once could drop it, most of all on a loaded machine (the commands also
+wait until the bridge has acknowledged their last messages: evolution_node.flush). A bridge
+that cannot start (its port taken, say) is ViewError, with the bridge's own one-line reason.
+Nothing here uses rclpy.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from tol_sim.worker_pool import die_with_parent
 
 LAYOUT = "docs/foxglove/tol.layout.json"
 DEFAULT_PORT = 8765
+LINGER = 1.0    # s the bridge serves after the block ends normally (see the module's docstring)
 _SERVING = re.compile(r"serving the ROS graph on (ws://\S+)")
 
 
@@ -76,9 +81,11 @@ def _wait_serving(proc: subprocess.Popen, log_fd: int, timeout: float) -> str:
 
 @contextmanager
 def foxglove_view(port: int = DEFAULT_PORT, say: Callable[[str], None] | None = None,
-                  timeout: float = 30.0, exe: str | None = None) -> Iterator[str]:
-    """foxglove_bridge on 127.0.0.1:``port`` (0: a free one) for the length of the block;
-    yields its address once it serves, after ``say``-ing view_line (default: print)."""
+                  timeout: float = 30.0, exe: str | None = None,
+                  linger: float = LINGER) -> Iterator[str]:
+    """foxglove_bridge on 127.0.0.1:``port`` (0: a free one) for the length of the block
+    (and ``linger`` s after it, if it ended normally); yields its address once it serves,
+    after ``say``-ing view_line (default: print)."""
     args = [exe or bridge_executable(), "--ros-args", "-p", f"port:={int(port)}"]
     with tempfile.TemporaryFile() as log:
         proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
@@ -88,5 +95,6 @@ def foxglove_view(port: int = DEFAULT_PORT, say: Callable[[str], None] | None = 
             url = _wait_serving(proc, log.fileno(), timeout)
             (say or (lambda line: print(line, flush=True)))(view_line(url))
             yield url
+            time.sleep(linger)      # not after an exception or Ctrl-C
         finally:
             stop_bridge(proc)
