@@ -5,6 +5,7 @@ one campaign, then the analysis comparing them; and `analyze --rescore` on one o
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 from pathlib import Path
 
@@ -34,7 +35,8 @@ def ablation(tmp_path_factory) -> Path:
     assert f"report: {out / 'analysis' / 'report.md'}" in done.stdout
     # The machine's speed that day, first and beside the time taken (issue 24).
     assert "ablation: machine speed today: bare PyBullet stepping of the spider" in done.stdout
-    assert "on a machine stepping the spider's 50 s trial in" in done.stdout
+    assert re.search(r"on a machine stepping the spider's 50 s trial in \d+\.\d\d s \(at the "
+                     r"start; \d+\.\d\d s at the end\)", done.stdout), done.stdout[-2000:]
     return out
 
 
@@ -51,7 +53,7 @@ def test_the_ablation_runs_learning_once_per_aggregate_in_one_campaign(ablation)
         AGGREGATES)
     summary = json.loads((ablation / "summary.json").read_text())
     assert [r["name"] for r in summary["runs"]] == [f"{a}-{LEARNING}-seed1" for a in AGGREGATES]
-    assert summary["machine_speed_s"] > 0
+    assert summary["machine_speed_s"] > 0 and summary["machine_speed_end_s"] > 0
 
 
 def test_its_report_compares_the_aggregates_side_by_side_from_the_records(ablation):

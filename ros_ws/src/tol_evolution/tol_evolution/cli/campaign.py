@@ -153,20 +153,28 @@ def main(argv: list[str] | None = None, prog: str = "campaign",
         if not args.no_analysis:
             summary["report"] = analyse(out, args.no_robots)
             print(f"report: {summary['report']}", flush=True)
-        print(f"{prog}: runs{'' if args.no_analysis else ' and analysis'} took "
-              f"{(time.monotonic() - started) / 60:.1f} min"
-              + (f" on a machine stepping the spider's 50 s trial in {speed:.2f} s" if speed
-                 else ""), flush=True)
+        took = (time.monotonic() - started) / 60
+        # Read again at the end: a reading taken while something else shared the cores, or
+        # a machine that changed speed during the job, shows as two figures apart.
+        end = measure_machine_speed() if speed else None
+        print(f"{prog}: runs{'' if args.no_analysis else ' and analysis'} took {took:.1f} min"
+              + (f" on a machine stepping the spider's 50 s trial in {speed:.2f} s (at the "
+                 f"start; {end:.2f} s at the end)" if speed else ""), flush=True)
         if speed:
-            summary["machine_speed_s"] = speed
+            summary["machine_speed_s"], summary["machine_speed_end_s"] = speed, end
     print(summary_line(out, summary))
+
+
+def measure_machine_speed() -> float:
+    """How fast this machine steps PyBullet now (tol_sim.machine_speed; about 2 s)."""
+    from tol_sim.machine_speed import machine_speed
+
+    return machine_speed()
 
 
 def say_machine_speed(prog: str) -> float:
     """Measure (about 2 s) and print how fast this machine steps PyBullet today."""
-    from tol_sim.machine_speed import machine_speed
-
-    speed = machine_speed()
+    speed = measure_machine_speed()
     print(f"{prog}: machine speed today: bare PyBullet stepping of the spider, {speed:.2f} s per "
           f"50 s trial at 240 Hz (./scripts/bench speed --physics-rate 240 --solver-iterations "
           f"10; 0.50 s on 2026-12-21, a slow day)", flush=True)
