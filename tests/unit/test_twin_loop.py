@@ -211,5 +211,11 @@ def markers_missed(pixels: int | None = None) -> list[tuple[tuple[float, float],
 def test_the_twins_camera_sees_the_core_marker_at_every_heading():
     # A robot that stops where its marker is not seen gets no pose, so its controller holds
     # neutral and it never moves into view again. The twin lost the lizard this way at its
-    # old 1024 px, whose 2.5 px marker cells are missed at 5 of these 288 poses.
+    # old 1024 px, whose 2.5 px marker cells were missed at 5 of these 288 poses.
     assert markers_missed() == []
+
+
+def test_the_tracker_reads_markers_of_2_5_px_a_cell_at_every_heading():
+    # The same at 1024 px: the tracker reads the bits at 8 px a cell of the warped marker
+    # (OpenCV's 4 missed 5 of the 288), for cameras that see the robot's marker small.
+    assert markers_missed(1024) == []

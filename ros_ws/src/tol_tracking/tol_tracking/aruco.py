@@ -274,6 +274,12 @@ class MarkerTracker:
         self.dictionary = dictionary
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        # The marker's bits are read from its square warped to 8 px a cell, not OpenCV's 4:
+        # a marker seen at 2.5 px a cell (the lizard's core marker under the twin's camera at
+        # 1024 px) was missed at 5 of 288 headings with 4 and at none with 8, at 800 px at 49
+        # instead of 77 (tests/unit/test_twin_loop.py), for about 0.3 ms more a frame. The
+        # pose comes from the corners, so its accuracy does not depend on it.
+        params.perspectiveRemovePixelPerCell = 8
         aruco_dictionary = cv2.aruco.getPredefinedDictionary(DICTIONARIES[dictionary])
         self._detector = cv2.aruco.ArucoDetector(aruco_dictionary, params)
         self._cells = aruco_dictionary.markerSize + 2
