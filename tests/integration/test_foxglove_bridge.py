@@ -265,6 +265,11 @@ def test_every_demo_and_experiment_type_parses_with_foxglove_rosmsg():
 
 # --- the live bridge -------------------------------------------------------------------------
 
+def odom_readers(c) -> set[str]:
+    """The names of the nodes that subscribe to odom, as this test's node sees the graph."""
+    return {info.node_name for info in c.node.get_subscriptions_info_by_topic("odom")}
+
+
 @pytest.mark.slow
 def test_a_client_gets_the_pose_the_simulator_published(ros_domain):
     """Advertisements with schemas, odom and robot_markers decoded equal to what rclpy got for
@@ -296,12 +301,18 @@ def test_a_client_gets_the_pose_the_simulator_published(ros_domain):
             assert {t: fg.topics()[t]["schemaName"] for t in live} == live
             check_with_foxglove_parser({ch["schemaName"]: ch["schema"]
                                         for ch in fg.channels.values()})
-            assert c.node.count_subscribers("odom") == 2      # this test's and controller_node's
+            # Before a client wants odom, its readers are this test's and controller_node's
+            # (which, on a loaded machine, may still be starting), not the bridge's.
+            c.spin_until(lambda: odom_readers(c) == {c.node.get_name(), "controller_node"},
+                         60.0, "controller_node reading odom (and no bridge)")
+            assert "foxglove_bridge" not in odom_readers(c)
             fg.subscribe("/odom", "/robot_markers", "/robot_description")
             fg.pump(lambda: fg.count("/odom") >= 40 and fg.count("/robot_markers") >= 5
                     and fg.count("/robot_description"), 60.0,
                 "odom, robot_markers and robot_description over the WebSocket", ros=c)
-            assert c.node.count_subscribers("odom") == 3      # and the bridge's
+            c.spin_until(lambda: "foxglove_bridge" in odom_readers(c), 30.0,
+                         "the bridge reading odom")
+            assert c.node.count_subscribers("odom") == 3      # and the test's, controller's
             c.spin_for(0.5)
             poses = fg.received("/odom")
             both = [m for m in poses if stamp_of(m) in odom]
