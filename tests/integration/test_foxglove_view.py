@@ -6,8 +6,8 @@ A Foxglove WebSocket client (test_foxglove_bridge's, decoding with rosbags from 
 bridge advertised) connects to the address the command printed. The experiment waits for a
 worker (``--discover --min-workers 1``) until the client has subscribed to ``generations``, so
 its first generation is sent while the client listens; the ones decoded, up to the run's last,
-must be the bag's. A
-campaign's runs publish under their own names (``/evolution_only_seed1/generations``).
+must be the bag's. A campaign's runs publish under their own names
+(``/evolution_only_seed1/generations``).
 """
 
 from __future__ import annotations

@@ -108,9 +108,7 @@ def worker_pool(node: Node, cfg: ExperimentConfig, spec: PoolSpec, log_dir: str,
 
 # The bag's records that evolution_node publishes as they are written, and their types.
 PUBLISHED = {"/generations": GenerationSummary, "/individuals": Individual}
-
-
-FLUSH_TIMEOUT = 5.0
+FLUSH_TIMEOUT = 5.0     # s, in all, that a run's end waits for its readers' acks (flush)
 
 
 class ProgressTopics:
