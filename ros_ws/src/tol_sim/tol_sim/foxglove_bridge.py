@@ -181,9 +181,14 @@ class FoxgloveBridge(Node):
             ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if q.transient_local else
             DurabilityPolicy.VOLATILE)
-        channel, latched = self._channels[topic], self._latched
+        channel, latched, pending = self._channels[topic], self._latched, self._on_events
 
         def forward(data: bytes) -> None:
+            # A client's subscription that the SDK has taken already gets this message live;
+            # if its event still waited in the queue (the executor may run this callback
+            # before the guard condition's), it would also get it again as a kept one. So
+            # the waiting events go first (CI saw a latched message twice).
+            pending()
             latched.keep(topic, data)
             channel.log(data)
 
