@@ -313,10 +313,13 @@ def test_a_client_gets_the_pose_the_simulator_published(ros_domain):
             c.spin_until(lambda: "foxglove_bridge" in odom_readers(c), 30.0,
                          "the bridge reading odom")
             assert c.node.count_subscribers("odom") == 3      # and the test's, controller's
-            c.spin_for(0.5)
+            # The same messages on both sides: at least 20 that both got (a process starved
+            # on a loaded machine loses what its reliable reader's writer no longer keeps, so
+            # rclpy and the WebSocket may each miss some), and every one equal.
+            fg.pump(lambda: sum(stamp_of(m) in odom for m in fg.received("/odom")) >= 20,
+                    60.0, "20 odom messages that rclpy got too", ros=c)
             poses = fg.received("/odom")
             both = [m for m in poses if stamp_of(m) in odom]
-            assert len(both) >= 0.9 * len(poses), "rclpy got other odom messages"
             for msg in both:
                 mine = odom[stamp_of(msg)]
                 p, q = mine.pose.pose.position, mine.pose.pose.orientation

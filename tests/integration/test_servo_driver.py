@@ -475,6 +475,9 @@ def channel_series(regs: Registers) -> dict[int, list[tuple[float, int | None]]]
     return out
 
 
+TICK = 1 / 50.0     # s, the driver's default period (its rate parameter)
+
+
 @pytest.mark.slow
 def test_at_start_up_the_joints_power_one_by_one_and_none_moves_faster_than_start_speed(
         ros_domain, tmp_path):
@@ -507,8 +510,12 @@ def test_at_start_up_the_joints_power_one_by_one_and_none_moves_faster_than_star
         firsts.append(pulses[0][0])
         counts_per_rad = (j["pulse_max_us"] - j["pulse_min_us"]) / 2 / LIMIT * FREQUENCY \
             * 4096 / 1e6
+        # The log's times are those of the writes, which follow the driver's ticks: a write
+        # held back by a starved process (one 50 Hz tick, CI saw 3 counts in 18.9 ms) shows
+        # the next move as faster than the tick-to-tick move it was. A driver that ignored
+        # start_speed would jump to the pose (65-90 counts away) in one tick, far beyond this.
         for (t1, n1), (t2, n2) in itertools.pairwise(pulses):
-            assert abs(n2 - n1) - 1 <= speed * (t2 - t1) * counts_per_rad + 1e-9, \
+            assert abs(n2 - n1) - 1 <= speed * (t2 - t1 + TICK) * counts_per_rad + 1e-9, \
                 (name, t2 - firsts[0], n1, n2, t2 - t1)
         assert abs(pulses[-1][1] - expected_count(name, pose[name])) <= 1, (name, pulses[-1])
     gaps = [b - a for a, b in itertools.pairwise(firsts)]
